@@ -1,0 +1,32 @@
+# Two commands do all the set-up on a fresh machine:
+#   make quickstart   install into .venv and run the main job on the embedded default
+#   make test         install into .venv and run the test suite
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+# The CPU build of torch; an unpinned torch would pull a multi-GB CUDA build.
+TORCH ?= torch==2.13.0
+
+.PHONY: install quickstart test lint bench
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --disable-pip-version-check $(TORCH)
+	$(BIN)/pip install --quiet --disable-pip-version-check -e ".[test]"
+	touch $@
+
+install: $(BIN)/.installed
+
+quickstart: install
+	$(BIN)/python -m data_gen shell --split train --n 2000 --seed 0 --out runs/quickstart/data/shell-train.jsonl
+	$(BIN)/python -m data_gen chess --split train --n 200 --seed 0 --images 10 --out runs/quickstart/data/chess-train.jsonl
+
+test: install
+	$(BIN)/python -m pytest
+
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+bench: install
+	$(BIN)/python benchmarks/bench_generators.py
