@@ -1,0 +1,1 @@
+"""Seeded generators of entity-tracking trajectories in the MET-Bench record schema."""

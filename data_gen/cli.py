@@ -1,0 +1,67 @@
+"""`python -m data_gen DOMAIN ...`: write records for one split of a domain."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from tqdm import tqdm
+
+from data_gen.config import ConfigError, add_arguments, from_namespace
+from data_gen.records import FORMATS, DataError, infer_format, write_records
+from data_gen.registry import DOMAINS
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is a single line on stderr (exit code 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="python -m data_gen", description=__doc__)
+    sub = parser.add_subparsers(
+        dest="domain", required=True, metavar="DOMAIN", parser_class=OneLineParser
+    )
+    for name, domain in DOMAINS.items():
+        p = sub.add_parser(name, help=f"{name} records")
+        p.add_argument("--split", choices=("train", "test"), required=True)
+        p.add_argument("--n", type=int, required=True, help="number of records")
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--out", required=True, help="output .jsonl, .parquet or folder")
+        p.add_argument(
+            "--format",
+            choices=FORMATS,
+            default=None,
+            help="output format (default: from the --out suffix)",
+        )
+        add_arguments(p, domain.config_cls)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    domain = DOMAINS[args.domain]
+    try:
+        if args.n < 1:
+            raise ConfigError(f"--n must be at least 1, got {args.n}")
+        config = from_namespace(domain.config_cls, args)
+        infer_format(args.out, args.format)
+        records = domain.generate(config, args.split, args.seed, args.n)
+        progress = tqdm(
+            records, total=args.n, desc=f"{args.domain}/{args.split}", unit="rec", disable=None
+        )
+        count = write_records(progress, args.out, args.format)
+    except (ConfigError, DataError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {exc.filename or args.out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted: no output written", file=sys.stderr)
+        return 130
+    print(f"wrote {count} {args.domain} records to {args.out}", file=sys.stderr)
+    return 0

@@ -1,0 +1,209 @@
+"""Reading and writing records: JSON Lines, Parquet and `datasets` folders, one reader for all.
+
+Fields named `image_*` hold PNG images: bytes in memory, `data:image/png;base64,...` strings in
+JSON Lines, and the Hugging Face `Image` struct (`{"bytes", "path"}`) in Parquet and datasets,
+as in the official MET-Bench files.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+DATA_URL = "data:image/png;base64,"
+FORMATS = ("jsonl", "parquet", "dataset")
+
+
+class DataError(ValueError):
+    """A missing, unreadable or corrupt input; the message names the file (and line)."""
+
+
+def fingerprint(value: Any) -> str:
+    """SHA-256 of compact, key-sorted JSON: the official MET-Bench task fingerprint."""
+    text = json.dumps(value, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _is_image_field(key: str) -> bool:
+    return key.startswith("image_")
+
+
+def _to_json_image(value: Any) -> Any:
+    if isinstance(value, (bytes, bytearray)):
+        return DATA_URL + base64.b64encode(value).decode("ascii")
+    if isinstance(value, list):
+        return [_to_json_image(v) for v in value]
+    return value
+
+
+def _to_bytes(value: Any, where: str) -> Any:
+    if isinstance(value, list):
+        return [_to_bytes(v, where) for v in value]
+    if isinstance(value, str) and value.startswith(DATA_URL):
+        return base64.b64decode(value[len(DATA_URL) :])
+    if isinstance(value, dict):
+        if value.get("bytes") is not None:
+            return bytes(value["bytes"])
+        if value.get("path"):
+            try:
+                return Path(value["path"]).read_bytes()
+            except OSError as exc:
+                raise DataError(f"{where}: cannot read image {value['path']}: {exc}") from None
+    return value
+
+
+def normalise(record: dict, where: str = "record") -> dict:
+    """Images as bytes, whatever file format the record came from."""
+    for key, value in record.items():
+        if _is_image_field(key) and value is not None:
+            record[key] = _to_bytes(value, where)
+    return record
+
+
+def to_json_line(record: dict) -> str:
+    row = {k: (_to_json_image(v) if _is_image_field(k) else v) for k, v in record.items()}
+    return json.dumps(row, ensure_ascii=False, separators=(",", ":"))
+
+
+def infer_format(path: str | os.PathLike, fmt: str | None = None) -> str:
+    if fmt is not None:
+        if fmt not in FORMATS:
+            raise DataError(f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+        return fmt
+    suffix = Path(path).suffix.lower()
+    if suffix in (".jsonl", ".json"):
+        return "jsonl"
+    if suffix == ".parquet":
+        return "parquet"
+    if suffix == "":
+        return "dataset"
+    raise DataError(f"cannot tell the format of {path} from its suffix; pass --format")
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike, directory: bool = False) -> Iterator[Path]:
+    """Yield a temporary sibling of `path`; it replaces `path` only if the block succeeds."""
+    target = Path(path)
+    parent = target.parent
+    if not parent.is_dir():
+        raise DataError(f"output folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise DataError(f"output folder {parent} is not writable")
+    if directory:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
+    else:
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent)
+        os.close(fd)
+        tmp = Path(name)
+    try:
+        yield tmp
+        if directory and target.exists():
+            shutil.rmtree(target)
+        os.replace(tmp, target)
+    except BaseException:
+        if tmp.is_dir():
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            tmp.unlink(missing_ok=True)
+        raise
+
+
+def _hf_dataset(records: list[dict]):
+    from datasets import Dataset, Image, List
+
+    rows = []
+    for record in records:
+        row = dict(record)
+        for key, value in row.items():
+            if _is_image_field(key) and value is not None:
+                row[key] = (
+                    [{"bytes": v, "path": None} for v in value]
+                    if isinstance(value, list)
+                    else {"bytes": value, "path": None}
+                )
+        rows.append(row)
+    dataset = Dataset.from_list(rows)
+    for key in dataset.column_names:
+        if _is_image_field(key) and records:
+            feature = List(Image()) if isinstance(records[0][key], list) else Image()
+            dataset = dataset.cast_column(key, feature)
+    return dataset
+
+
+def write_records(records: Iterable[dict], path: str | os.PathLike, fmt: str | None = None) -> int:
+    """Write all records atomically: a killed or failed run leaves no partial output."""
+    fmt = infer_format(path, fmt)
+    count = 0
+    if fmt == "jsonl":
+        with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as out:
+            for record in records:
+                out.write(to_json_line(record))
+                out.write("\n")
+                count += 1
+        return count
+    rows = list(records)
+    with atomic_path(path, directory=fmt == "dataset") as tmp:
+        dataset = _hf_dataset(rows)
+        if fmt == "parquet":
+            dataset.to_parquet(str(tmp))
+        else:
+            dataset.save_to_disk(str(tmp))
+    return len(rows)
+
+
+def _read_jsonl(path: Path) -> Iterator[dict]:
+    with open(path, encoding="utf-8") as handle:
+        for number, line in enumerate(handle, start=1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise DataError(f"{path}:{number}: not valid JSON ({exc.msg})") from None
+            if not isinstance(row, dict):
+                raise DataError(f"{path}:{number}: expected a JSON object")
+            yield normalise(row, f"{path}:{number}")
+
+
+def _read_table(rows: Iterable[dict], path: Path) -> Iterator[dict]:
+    for number, row in enumerate(rows):
+        yield normalise(row, f"{path} row {number}")
+
+
+def read_records(path: str | os.PathLike) -> Iterator[dict]:
+    """Records from a .jsonl, a .parquet (official HF files included) or a `datasets` folder."""
+    path = Path(path)
+    if not path.exists():
+        raise DataError(f"no such file or folder: {path}")
+    fmt = "dataset" if path.is_dir() else infer_format(path)
+    if fmt == "jsonl":
+        return _read_jsonl(path)
+    if fmt == "parquet":
+        import pyarrow.parquet as pq
+
+        try:
+            table = pq.read_table(path)
+        except Exception as exc:  # pyarrow raises several types for corrupt files
+            raise DataError(f"{path}: not a readable Parquet file ({exc})") from None
+        return _read_table(table.to_pylist(), path)
+    from datasets import Image, List, load_from_disk
+
+    try:
+        dataset = load_from_disk(str(path))
+    except Exception as exc:
+        raise DataError(f"{path}: not a readable datasets folder ({exc})") from None
+    for key, feature in dataset.features.items():
+        if _is_image_field(key):
+            undecoded = (
+                List(Image(decode=False)) if hasattr(feature, "feature") else Image(decode=False)
+            )
+            dataset = dataset.cast_column(key, undecoded)
+    return _read_table(dataset, path)

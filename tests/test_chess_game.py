@@ -1,0 +1,176 @@
+from __future__ import annotations
+
+import random
+
+import chess
+import chess.pgn
+import pytest
+
+from data_gen.chess_game import (
+    ChessConfig,
+    FenTracker,
+    choose_move,
+    generate,
+    pgn_split,
+    read_pgn_games,
+)
+from data_gen.config import ConfigError
+
+
+def assert_replays(record: dict) -> None:
+    board = chess.Board(record["initial_state"])
+    assert record["states"][0] == board.fen()
+    assert len(record["states"]) == len(record["actions"]) + 1
+    for i, uci in enumerate(record["actions"]):
+        move = chess.Move.from_uci(uci)
+        assert move in board.legal_moves, (record["example_id"], i, uci)
+        board.push(move)
+        assert board.fen() == record["states"][i + 1], (record["example_id"], i)
+    assert record["final_state"] == record["states"][-1]
+
+
+def test_thousand_records_replay_with_python_chess():
+    records = list(generate(ChessConfig(actions=100), "train", 7, 1000))
+    assert len(records) == 1000
+    assert [r["example_id"] for r in records[:2]] == ["chess-train-000000", "chess-train-000001"]
+    for record in records:
+        assert len(record["actions"]) == 100
+        assert record["initial_state"] == chess.STARTING_FEN
+        assert_replays(record)
+
+
+def test_earlier_start_varies_initial_state_and_replays():
+    records = list(generate(ChessConfig(actions=30, start="earlier"), "test", 1, 50))
+    initial = {r["initial_state"] for r in records}
+    assert len(initial) > 40
+    assert chess.STARTING_FEN not in initial
+    for record in records:
+        assert_replays(record)
+
+
+def test_fen_tracker_matches_board_fen_on_random_long_games():
+    rng = random.Random(3)
+    plies = promotions = castles = en_passants = 0
+    for _ in range(300):
+        board, reference = chess.Board(), chess.Board()
+        tracker = FenTracker(board)
+        for _ in range(250):
+            moves = list(reference.legal_moves)
+            if not moves:
+                break
+            move = rng.choice(moves)
+            promotions += bool(move.promotion)
+            castles += reference.is_castling(move)
+            en_passants += reference.is_en_passant(move)
+            tracker.push(move)
+            reference.push(move)
+            plies += 1
+            assert tracker.fen() == reference.fen()
+    # the sample must exercise the special moves the tracker handles
+    assert promotions > 50 and castles > 10 and en_passants > 3, (promotions, castles, en_passants)
+
+
+def test_fen_tracker_from_fen_with_odd_castling_rights():
+    board = chess.Board("r3k2r/8/8/8/8/8/8/R3K1R1 w KQkq - 0 1")
+    tracker = FenTracker(board)
+    reference = chess.Board(board.fen())
+    for uci in ["e1c1", "e8g8", "g1g8"]:
+        tracker.push(chess.Move.from_uci(uci))
+        reference.push(chess.Move.from_uci(uci))
+        assert tracker.fen() == reference.fen()
+
+
+def _features(policy: str) -> tuple[float, float]:
+    captures = moves = castled = 0
+    for record in generate(ChessConfig(actions=60, policy=policy), "train", 11, 60):
+        board = chess.Board(record["initial_state"])
+        for uci in record["actions"]:
+            move = chess.Move.from_uci(uci)
+            captures += board.is_capture(move)
+            castled += board.is_castling(move)
+            moves += 1
+            board.push(move)
+    return captures / moves, castled / 60
+
+
+def test_mixed_policy_is_not_uniform_random():
+    mixed_capture, mixed_castle = _features("mixed")
+    random_capture, random_castle = _features("random")
+    assert mixed_capture > 1.3 * random_capture
+    assert mixed_castle > random_castle
+
+
+def test_choose_move_none_only_without_legal_moves():
+    mate = chess.Board("7k/6Q1/6K1/8/8/8/8/8 b - - 0 1")
+    assert mate.is_checkmate()
+    assert choose_move(mate, random.Random(0), "mixed") is None
+    board = chess.Board()
+    assert choose_move(board, random.Random(0), "mixed") in board.legal_moves
+
+
+def test_games_shorter_than_requested_are_skipped_not_padded():
+    # At 250 plies many games end first; every record must still be a legal 250-ply game
+    # (a padded game would contain a move after the end, which fails the replay).
+    for record in generate(ChessConfig(actions=250), "test", 0, 10):
+        assert len(record["actions"]) == 250
+        assert_replays(record)
+
+
+def _write_pgn(path, games: list[list[str]]) -> None:
+    with open(path, "w") as out:
+        for moves in games:
+            game = chess.pgn.Game()
+            node = game
+            for uci in moves:
+                node = node.add_variation(chess.Move.from_uci(uci))
+            print(game, file=out, end="\n\n")
+
+
+def test_pgn_games_become_records_and_short_games_are_skipped(tmp_path):
+    long_games = [r["actions"] for r in generate(ChessConfig(actions=40), "train", 5, 40)]
+    short = ["f2f3", "e7e5", "g2g4", "d8h4"]
+    pgn = tmp_path / "games.pgn"
+    _write_pgn(pgn, [short, *long_games])
+    train = list(generate(ChessConfig(actions=40, pgn=str(pgn)), "train", 0, 30))
+    test_split = [g for g in long_games if pgn_split(g, 10) == "test"]
+    test = (
+        list(generate(ChessConfig(actions=40, pgn=str(pgn)), "test", 0, len(test_split)))
+        if test_split
+        else []
+    )
+    assert len(train) == 30
+    seen = {tuple(r["actions"]) for r in train} | {tuple(r["actions"]) for r in test}
+    assert tuple(short) not in seen
+    assert {tuple(r["actions"]) for r in train}.isdisjoint({tuple(r["actions"]) for r in test})
+    for record in train + test:
+        assert_replays(record)
+
+
+def test_pgn_split_is_stable_and_roughly_proportional():
+    rng = random.Random(0)
+    games = [[f"{rng.random():.6f}"] for _ in range(2000)]
+    share = sum(pgn_split(g, 10) == "test" for g in games) / len(games)
+    assert 0.07 < share < 0.13
+    assert [pgn_split(g, 10) for g in games[:50]] == [pgn_split(g, 10) for g in games[:50]]
+
+
+def test_malformed_pgn_raises_config_error(tmp_path):
+    pgn = tmp_path / "bad.pgn"
+    pgn.write_text('[Event "x"]\n\n1. e4 e5 2. Ke3 *\n')
+    with pytest.raises(ConfigError, match="malformed"):
+        list(read_pgn_games(str(pgn)))
+    empty = tmp_path / "empty.pgn"
+    empty.write_text("")
+    with pytest.raises(ConfigError, match="no PGN games"):
+        list(read_pgn_games(str(empty)))
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"actions": 0}, {"actions": 1001}, {"images": 5, "actions": 4}, {"policy": "greedy"}],
+)
+def test_bad_config_values_are_rejected(kwargs):
+    from data_gen.config import from_dict
+
+    with pytest.raises(ConfigError):
+        from_dict(ChessConfig, kwargs)
