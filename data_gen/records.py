@@ -93,8 +93,10 @@ def atomic_path(path: str | os.PathLike, directory: bool = False) -> Iterator[Pa
     """Yield a temporary sibling of `path`; it replaces `path` only if the block succeeds."""
     target = Path(path)
     parent = target.parent
-    if not parent.is_dir():
-        raise DataError(f"output folder {parent} does not exist")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DataError(f"cannot create output folder {parent}: {exc.strerror}") from None
     if not os.access(parent, os.W_OK):
         raise DataError(f"output folder {parent} is not writable")
     if directory:

@@ -55,7 +55,7 @@ def _bad_pgn(tmp_path) -> str:
         (["shell", *ARGS[:4], "--actions", "0", "--out", "{out}"], "actions must be"),
         (["chess", *ARGS[:4], "--actions", "5000", "--out", "{out}"], "actions must be"),
         (["shell", *ARGS, "--n-shells", "12", "--out", "{out}"], "n_shells"),
-        (["shell", *ARGS, "--out", "{tmp}/missing/out.jsonl"], "does not exist"),
+        (["shell", *ARGS, "--out", "{pgn}/out.jsonl"], "cannot create output folder"),
         (["shell", *ARGS, "--out", "{tmp}/out.csv"], "cannot tell the format"),
         (["chess", *ARGS, "--pgn", "{pgn}", "--out", "{out}"], "malformed"),
         (["chess", *ARGS, "--pgn", "{tmp}/none.pgn", "--out", "{out}"], "cannot read PGN"),
@@ -79,4 +79,10 @@ def test_unwritable_output_is_an_error(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert run("shell", *ARGS, "--out", str(blocker / "out.jsonl")) == 2
-    assert "does not exist" in capsys.readouterr().err
+    assert "cannot create output folder" in capsys.readouterr().err
+
+
+def test_missing_output_folders_are_created(tmp_path):
+    out = tmp_path / "a" / "b" / "out.jsonl"
+    assert run("shell", *ARGS, "--out", str(out)) == 0
+    assert len(list(read_records(out))) == 20
