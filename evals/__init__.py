@@ -1,0 +1,1 @@
+"""Benchmark runners (MET-Bench, CaT-Bench), rescoring, and reports."""

@@ -1,0 +1,1 @@
+"""The one scoring core: answer parsers, metrics and TRL reward functions (no model code)."""

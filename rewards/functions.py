@@ -1,0 +1,179 @@
+"""TRL reward functions over the shared scorers, and the registry configs name them by.
+
+Each function has TRL's signature `f(prompts, completions, **columns) -> list[float | None]`,
+accepts standard (string) and conversational (message list) completions, reads per-example
+fields from dataset columns (and from a JSON `meta` column when present), and never raises:
+a row that cannot be scored gets 0.0 (correctness) or None (not applicable), and is logged.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+from data_gen.config import ConfigError
+from rewards import metbench
+from rewards.scorers import scorer_for
+from rewards.trace import trace_score
+
+log = logging.getLogger(__name__)
+RewardFunc = Callable[..., list[float | None]]
+
+
+def completion_text(completion: Any) -> str:
+    """The text of a completion: a string, or the assistant content of a message list."""
+    if isinstance(completion, str):
+        return completion
+    if isinstance(completion, dict):
+        completion = [completion]
+    if isinstance(completion, (list, tuple)):
+        parts = []
+        for message in completion:
+            content = message.get("content", "") if isinstance(message, dict) else message
+            if isinstance(content, list):
+                content = "".join(
+                    p.get("text", "") for p in content if isinstance(p, dict) and "text" in p
+                )
+            parts.append(content if isinstance(content, str) else str(content))
+        return "".join(parts)
+    return "" if completion is None else str(completion)
+
+
+@lru_cache(maxsize=1024)
+def _meta(text: str) -> dict:
+    value = json.loads(text)
+    return value if isinstance(value, dict) else {}
+
+
+def rows_from_columns(n: int, columns: dict[str, Any]) -> list[dict]:
+    """Per-completion rows from TRL's column lists (a JSON `meta` column is merged in)."""
+    lists = {k: v for k, v in columns.items() if isinstance(v, (list, tuple)) and len(v) == n}
+    rows = []
+    for i in range(n):
+        row = {k: v[i] for k, v in lists.items()}
+        meta = row.pop("meta", None)
+        if isinstance(meta, str):
+            row = {**_meta(meta), **row}
+        elif isinstance(meta, dict):
+            row = {**meta, **row}
+        rows.append(row)
+    return rows
+
+
+def _safe(value: float | None) -> float | None:
+    if value is None:
+        return None
+    value = float(value)
+    return min(max(value, 0.0), 1.0) if math.isfinite(value) else 0.0
+
+
+def _reward(name: str, score: Callable[[str, dict], float | None], fallback: float | None):
+    warned = []
+
+    def reward(prompts: Sequence | None = None, completions: Sequence | None = None, **columns):
+        completions = list(completions or [])
+        rows = rows_from_columns(len(completions), columns)
+        out: list[float | None] = []
+        for completion, row in zip(completions, rows, strict=True):
+            try:
+                out.append(_safe(score(completion_text(completion), row)))
+            except Exception as exc:  # a reward must never stop a training run
+                if len(warned) < 5:
+                    warned.append(exc)
+                    log.warning(
+                        "reward %s could not score a row (%s: %s)", name, type(exc).__name__, exc
+                    )
+                out.append(fallback)
+        return out
+
+    reward.__name__ = name
+    reward.__qualname__ = name
+    return reward
+
+
+def _correctness(text: str, row: dict, partial: bool) -> float:
+    scorer = scorer_for(row)
+    answer = scorer.parse(text, row)
+    if answer is None:
+        return 0.0
+    if len(set(scorer.answers(text, row))) > 1:
+        return 0.0  # several different answers: no credit for hedging
+    return scorer.partial(answer, row) if partial else float(scorer.correct(answer, row))
+
+
+def _format(text: str, row: dict) -> float:
+    """1.0 when the response ends with exactly one well-formed answer line."""
+    scorer = scorer_for(row)
+    if scorer.parse(text, row) is None:
+        return 0.0
+    if row.get("scorer", row.get("domain")) == "catbench":
+        return 1.0 if len(scorer.answers(text, row)) == 1 else 0.0
+    if metbench.final_answer_count(text) != 1:
+        return 0.0
+    last = text.rstrip().splitlines()[-1] if text.strip() else ""
+    return 1.0 if metbench.FINAL_ANSWER.search(last) else 0.0
+
+
+def _trace(text: str, row: dict) -> float | None:
+    domain = row.get("domain")
+    actions, states = row.get("actions"), row.get("states")
+    if not actions or not states:
+        return None
+    return trace_score(domain, text, actions, states)
+
+
+def _official(text: str, row: dict) -> float:
+    """The benchmark's own per-example score (no anti-hedging rule): for logging."""
+    scorer = scorer_for(row)
+    answer = scorer.parse(text, row)
+    if answer is None:
+        return 0.0
+    return (
+        scorer.partial(answer, row)
+        if row.get("domain") == "chess"
+        else float(scorer.correct(answer, row))
+    )
+
+
+def _parsed(text: str, row: dict) -> float:
+    return float(scorer_for(row).parse(text, row) is not None)
+
+
+REWARD_FUNCS: dict[str, RewardFunc] = {
+    "correctness": _reward("correctness", lambda t, r: _correctness(t, r, False), 0.0),
+    "partial_credit": _reward("partial_credit", lambda t, r: _correctness(t, r, True), 0.0),
+    "trace": _reward("trace", _trace, None),
+    "format": _reward("format", _format, 0.0),
+    "official_score": _reward("official_score", _official, 0.0),
+    "parsed": _reward("parsed", _parsed, 0.0),
+}
+
+
+@dataclass
+class RewardSpec:
+    name: str
+    weight: float = 1.0
+
+    def validate(self) -> None:
+        if self.name not in REWARD_FUNCS:
+            raise ConfigError(
+                f"unknown reward {self.name!r} (choose from {', '.join(REWARD_FUNCS)})"
+            )
+        if not math.isfinite(self.weight):
+            raise ConfigError(f"reward {self.name!r}: weight must be a finite number")
+
+
+def build_rewards(specs: Sequence[RewardSpec]) -> tuple[list[RewardFunc], list[float]]:
+    """Reward functions and weights for GRPOConfig(reward_weights=...); weight 0 = a metric."""
+    if not specs:
+        raise ConfigError("at least one reward is needed")
+    for spec in specs:
+        spec.validate()
+    if all(spec.weight == 0 for spec in specs):
+        raise ConfigError("every reward has weight 0: nothing to train on")
+    return [REWARD_FUNCS[s.name] for s in specs], [float(s.weight) for s in specs]

@@ -1,0 +1,180 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from data_gen.chess_game import ChessConfig
+from data_gen.chess_game import generate as chess_records
+from data_gen.config import ConfigError
+from data_gen.shell_game import ShellConfig
+from data_gen.shell_game import generate as shell_records
+from data_gen.tasks import cut
+from rewards.functions import REWARD_FUNCS, RewardSpec, build_rewards, completion_text
+from rewards.inventory import count_partial, inventory_partial, parse_count, parse_inventory
+from rewards.trace import format_trace, trace_score
+
+correctness = REWARD_FUNCS["correctness"]
+partial = REWARD_FUNCS["partial_credit"]
+trace = REWARD_FUNCS["trace"]
+fmt = REWARD_FUNCS["format"]
+official = REWARD_FUNCS["official_score"]
+
+
+def _shell_task(n=5):
+    return cut("shell", next(shell_records(ShellConfig(actions=10), "test", 0, 1)), n)
+
+
+def _chess_task(n=4):
+    return cut("chess", next(chess_records(ChessConfig(actions=10), "test", 0, 1)), n)
+
+
+def columns(task: dict, k: int) -> dict:
+    keys = ("domain", "target", "initial_state", "actions", "states")
+    return {key: [task[key]] * k for key in keys}
+
+
+def test_shell_correctness_standard_and_conversational():
+    task = _shell_task()
+    right, wrong = task["target"], task["target"] % 3 + 1
+    completions = [f"FINAL ANSWER: {right}", f"FINAL ANSWER: {wrong}", "no idea"]
+    assert correctness(prompts=["p"] * 3, completions=completions, **columns(task, 3)) == [1, 0, 0]
+    chat = [[{"role": "assistant", "content": c}] for c in completions]
+    assert correctness(
+        prompts=[[{"role": "user", "content": "p"}]] * 3, completions=chat, **columns(task, 3)
+    ) == [1, 0, 0]
+
+
+def test_chess_partial_credit_is_square_accuracy():
+    task = _chess_task()
+    init = task["initial_state"]
+    out = partial(
+        completions=[f"FINAL ANSWER: {task['target']}", f"FINAL ANSWER: {init}"], **columns(task, 2)
+    )
+    changed = sum(a != b for a, b in zip(_squares(init), _squares(task["target"]), strict=True))
+    assert out == [1.0, (64 - changed) / 64]
+    assert correctness(completions=[f"FINAL ANSWER: {init}"], **columns(task, 1)) == [0.0]
+    assert official(completions=[f"FINAL ANSWER: {init}"], **columns(task, 1)) == [
+        (64 - changed) / 64
+    ]
+
+
+def _squares(fen: str) -> str:
+    from rewards.metbench import squares
+
+    return squares(fen)
+
+
+def test_meta_json_column_supplies_fields():
+    task = _shell_task()
+    meta = json.dumps({k: task[k] for k in ("actions", "states", "initial_state")})
+    out = trace(
+        completions=[format_trace("shell", task["actions"], task["states"], task["target"])],
+        domain=["shell"],
+        target=[str(task["target"])],
+        meta=[meta],
+    )
+    assert out == [1.0]
+
+
+def test_trace_reward_checks_each_intermediate_state():
+    for task in (_shell_task(6), _chess_task(4)):
+        oracle = format_trace(task["domain"], task["actions"], task["states"], task["target"])
+        lines = oracle.splitlines()
+        n = len(task["actions"])
+        broken = list(lines)
+        broken[1] = broken[1][:-1] + ("1" if broken[1][-1] != "1" else "2")  # step 2 wrong
+        assert trace_score(task["domain"], oracle, task["actions"], task["states"]) == 1.0
+        assert trace_score(task["domain"], "\n".join(broken), task["actions"], task["states"]) == (
+            (n - 1) / n
+        )
+        assert (
+            trace_score(task["domain"], "FINAL ANSWER: x", task["actions"], task["states"]) == 0.0
+        )
+        doubled = "\n".join(lines[:-1] + lines[:-1])  # every step written twice
+        assert trace_score(task["domain"], doubled, task["actions"], task["states"]) <= 0.5
+    assert trace(completions=["x"], domain=["catbench"], target=["1"]) == [None]
+
+
+def test_format_reward_is_strict():
+    task = _shell_task()
+    good = f"The ball moves.\nFINAL ANSWER: {task['target']}"
+    cases = [good, "FINAL ANSWER: 1\nFINAL ANSWER: 1", f"FINAL ANSWER: {task['target']}\nmore", "2"]
+    assert fmt(completions=cases, **columns(task, 4)) == [1.0, 0.0, 0.0, 0.0]
+
+
+def test_reward_hacking_patterns_earn_no_correctness():
+    task = _shell_task()
+    t = task["target"]
+    others = [c for c in (1, 2, 3) if c != t]
+    hacks = [
+        "",  # empty
+        "FINAL ANSWER:",  # the format with no answer
+        f"FINAL ANSWER: {others[0]}",  # a bare wrong answer
+        "FINAL ANSWER: 1 or 2 or 3",  # several at once, one line
+        f"FINAL ANSWER: {others[0]}\nFINAL ANSWER: {others[1]}\nFINAL ANSWER: {t}",  # one per line
+        "FINAL ANSWER: [1, 2, or 3]",
+        f"{t}" * 50,
+    ]
+    assert correctness(completions=hacks, **columns(task, len(hacks))) == [0.0] * len(hacks)
+    assert partial(completions=hacks, **columns(task, len(hacks))) == [0.0] * len(hacks)
+    chess = _chess_task()
+    right, stale = chess["target"], chess["initial_state"]
+    chess_hacks = [
+        f"FINAL ANSWER: {stale}\nFINAL ANSWER: {right}",  # hedging over two lines
+        f"FINAL ANSWER: {right} {stale}",  # two FENs on one line
+        "FINAL ANSWER: " + right.split()[0],  # placement only
+        f"{right}",  # no FINAL ANSWER line
+    ]
+    assert correctness(completions=chess_hacks, **columns(chess, 4)) == [0.0] * 4
+    assert partial(completions=chess_hacks, **columns(chess, 4)) == [0.0] * 4
+    cat = {"domain": ["catbench"] * 3, "target": [1] * 3}
+    assert correctness(completions=["Yes or no", "yes/no", "Yes"], **cat) == [0.0, 0.0, 1.0]
+
+
+def test_bad_rows_get_fallback_not_exceptions(caplog):
+    out = correctness(
+        completions=["FINAL ANSWER: 1", "FINAL ANSWER: 1"],
+        domain=["shell", "nonsense"],
+        target=["7", "1"],
+    )
+    assert out == [0.0, 0.0]
+    assert "could not score" in caplog.text
+
+
+def test_inventory_and_count_scoring():
+    assert parse_inventory('FINAL ANSWER: {"log": 3, "stick": 0}') == {"log": 3}
+    assert parse_inventory('FINAL ANSWER: {"log": -1}') is None
+    assert parse_inventory("FINAL ANSWER: [1, 2]") is None
+    assert parse_inventory('{"log": true}') is None
+    assert inventory_partial({"log": 2, "stick": 4}, {"log": 2, "stick": 2}) == 4 / 6
+    assert inventory_partial({}, {}) == 1.0
+    assert parse_count("FINAL ANSWER: **12**") == 12 and parse_count("twelve") is None
+    assert parse_count("FINAL ANSWER: 1.5") is None and parse_count("FINAL ANSWER: -3") is None
+    assert count_partial(10, 8) == pytest.approx(0.8) and count_partial(0, 3) == 0.0
+    inv = {"domain": ["inventory"] * 2, "target": [json.dumps({"log": 2, "planks": 4})] * 2}
+    answers = ['FINAL ANSWER: {"planks": 4, "log": 2}', 'FINAL ANSWER: {"planks": 4}']
+    assert correctness(completions=answers, **inv) == [1.0, 0.0]
+    assert partial(completions=answers, **inv) == [1.0, 4 / 6]
+    counts = {"domain": ["count"] * 2, "target": [5, 5]}
+    assert partial(completions=["FINAL ANSWER: 5", "FINAL ANSWER: 4"], **counts) == [1.0, 0.8]
+
+
+def test_completion_text_forms():
+    assert completion_text("abc") == "abc"
+    assert completion_text([{"role": "assistant", "content": "x"}]) == "x"
+    assert (
+        completion_text([{"role": "assistant", "content": [{"type": "text", "text": "y"}]}]) == "y"
+    )
+    assert completion_text(None) == ""
+
+
+def test_registry_builds_weighted_rewards_and_rejects_bad_specs():
+    funcs, weights = build_rewards([RewardSpec("correctness", 1.0), RewardSpec("parsed", 0.0)])
+    assert [f.__name__ for f in funcs] == ["correctness", "parsed"] and weights == [1.0, 0.0]
+    with pytest.raises(ConfigError, match="unknown reward"):
+        build_rewards([RewardSpec("accuracy")])
+    with pytest.raises(ConfigError, match="weight 0"):
+        build_rewards([RewardSpec("parsed", 0.0)])
+    with pytest.raises(ConfigError):
+        build_rewards([])
