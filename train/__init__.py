@@ -1,0 +1,1 @@
+"""GRPO + LoRA post-training for entity-state tracking (`python -m train`)."""
