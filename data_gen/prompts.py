@@ -66,6 +66,79 @@ def metbench_messages(
     return [{"role": "user", "content": parts}]
 
 
+# MET-Bench Minecraft prompt text (Cohen & Mooney, MIT licence).
+_MC_TEXT = (
+    "You are evaluating a Minecraft gameplay trajectory. You will see a JSON game-state snapshot "
+    "and an action that was performed. Your task is to identify which of the candidate game "
+    "states is the correct next state after the action was taken."
+)
+_MC_IMAGE = (
+    "You are evaluating a Minecraft gameplay trajectory. You will see a first-person screenshot "
+    "from the game and an action that was performed. Your task is to identify which of the "
+    "candidate images shows the correct next frame after the action was taken."
+)
+
+
+def _mc_question(action: str, n: int, style: str, image: bool) -> str:
+    what = (
+        f"Which image (1-{n}) shows the correct next frame"
+        if image
+        else (f"Which game state (1-{n}) is the correct next state")
+    )
+    if style == "chain-of-thought":
+        thing = "scene" if image else "game state"
+        return (
+            f'{what} after the action "{action}"? Think step by step about how the {thing} '
+            f"should change given the action, then output your answer as FINAL ANSWER: [1-{n}]."
+        )
+    return (
+        f'{what} after the action "{action}"? Output only a single number 1-{n}. '
+        "Start the next message with FINAL ANSWER:"
+    )
+
+
+def minecraft_messages(example: dict, modality: str = "text", style: str = "paper") -> list[dict]:
+    """MET-Bench Minecraft next-state prompt: input state, action, numbered candidates."""
+    style = resolve_style("minecraft", style)
+    action, candidates = example["action"], example["candidate_states"]
+    if modality == "text":
+        text = (
+            f"{_MC_TEXT}\n\nAction performed: {action}\n\nInput state:\n"
+            f"{example['initial_state']}\n\nCandidate next states:"
+        )
+        for i, state in enumerate(candidates, start=1):
+            text += f"\n\nChoice {i}:\n{state}"
+        text += "\n\n" + _mc_question(action, len(candidates), style, image=False)
+        return [{"role": "user", "content": text}]
+    if modality != "image":
+        raise ConfigError(f"unknown modality {modality!r} (choose from text, image)")
+    images = example.get("image_candidate_states")
+    if not images or example.get("image_initial_state") is None:
+        raise ConfigError(f"{example.get('example_id')}: image modality needs screenshots")
+    parts = [
+        {"type": "text", "text": f"{_MC_IMAGE}\n\nAction performed: {action}\n\nInput frame:"},
+        _image_part(example["image_initial_state"]),
+        {"type": "text", "text": "\nCandidate next frames:"},
+    ]
+    for i, png in enumerate(images, start=1):
+        parts += [{"type": "text", "text": f"\nChoice {i}:"}, _image_part(png)]
+    parts.append(
+        {"type": "text", "text": "\n" + _mc_question(action, len(images), style, image=True)}
+    )
+    return [{"role": "user", "content": parts}]
+
+
+def task_messages(example: dict, domain: str, modality: str, style: str) -> str | list[dict]:
+    """The prompt for any MET-Bench-style task; style `training` gives the compact format."""
+    if style == "training":
+        if modality != "text":
+            raise ConfigError("the training prompt is text only")
+        return training_prompt(dict(example, domain=domain))
+    if domain == "minecraft":
+        return minecraft_messages(example, modality, style)
+    return metbench_messages(example, domain, modality, style)
+
+
 def training_prompt(example: dict) -> str:
     """Compact prompt for small models trained from scratch: one action per line."""
     lines = [f"{example['domain']} start {example['initial_state']}", *example["actions"], "?"]

@@ -1,4 +1,7 @@
-"""`python -m evals {metbench,catbench} score FILE.jsonl`: rescore saved responses."""
+"""`python -m evals`: run MET-Bench and CaT-Bench, rescore saved responses, write reports.
+
+metbench run | score     catbench run | score | reference     report DIR [DIR ...]
+"""
 
 from __future__ import annotations
 
@@ -41,6 +44,155 @@ def catbench_reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def _backend_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True, help="HF model id or local path, or an API model")
+    p.add_argument("--adapter", default=None, help="a PEFT LoRA adapter folder (hf backend)")
+    p.add_argument("--backend", choices=("hf", "api"), default="hf")
+    p.add_argument("--output", required=True, help="run folder")
+    p.add_argument("--resume", action="store_true")
+    p.add_argument(
+        "--max-tokens",
+        type=int,
+        default=None,
+        help="new tokens per answer (default: 512 for hf, 4096 for api)",
+    )
+    p.add_argument("--temperature", default="0", help="a number in 0..2, or omit (api)")
+    p.add_argument("--batch-size", type=int, default=16, help="prompts per generate call (hf)")
+    p.add_argument(
+        "--no-stop-at-answer",
+        dest="stop_at_answer",
+        action="store_false",
+        help="hf: generate to EOS or max tokens instead of stopping after the FINAL ANSWER line",
+    )
+    p.add_argument("--model-revision", default="main")
+    p.add_argument("--device", default="auto", help="hf: cpu, cuda, ... (default: auto)")
+    p.add_argument("--dtype", choices=("auto", "float32", "bfloat16", "float16"), default="auto")
+    p.add_argument("--base-url", default="https://api.openai.com/v1")
+    p.add_argument(
+        "--api-key-env",
+        default="OPENAI_API_KEY",
+        help="name of the environment variable holding the API key",
+    )
+    p.add_argument(
+        "--token-parameter",
+        choices=("max_tokens", "max_completion_tokens"),
+        default="max_completion_tokens",
+    )
+    p.add_argument("--reasoning-effort", default=None)
+    p.add_argument("--timeout", type=float, default=180)
+    p.add_argument("--workers", type=int, default=4, help="concurrent API requests")
+    p.add_argument("--retries", type=int, default=3, help="API retries with backoff")
+
+
+def _check_backend_options(args: argparse.Namespace) -> None:
+    if args.max_tokens is None:
+        args.max_tokens = 4096 if args.backend == "api" else 512
+    if args.max_tokens < 1 or args.workers < 1 or args.batch_size < 1 or args.retries < 0:
+        raise ConfigError("--max-tokens, --workers and --batch-size must be positive")
+    if args.temperature != "omit":
+        try:
+            if not 0 <= float(args.temperature) <= 2:
+                raise ValueError
+        except ValueError:
+            raise ConfigError("--temperature must be a number in 0..2, or omit") from None
+    if args.backend == "api":
+        from evals.backends import check_base_url
+
+        check_base_url(args.base_url)
+        if args.adapter:
+            raise ConfigError("--adapter needs --backend hf")
+    elif args.temperature == "omit":
+        raise ConfigError("--temperature omit is for the api backend")
+
+
+def make_backend(args: argparse.Namespace):
+    from transformers.utils import logging as hf_logging
+
+    from evals.backends import APIBackend, HFBackend
+
+    hf_logging.disable_progress_bar()
+
+    if args.backend == "api":
+        return APIBackend(
+            model=args.model,
+            base_url=args.base_url,
+            api_key_env=args.api_key_env,
+            max_tokens=args.max_tokens,
+            token_parameter=args.token_parameter,
+            temperature=args.temperature,
+            reasoning_effort=args.reasoning_effort,
+            timeout=args.timeout,
+            workers=args.workers,
+            retries=args.retries,
+        )
+    return HFBackend(
+        model=args.model,
+        adapter=args.adapter,
+        revision=args.model_revision,
+        max_tokens=args.max_tokens,
+        batch_size=args.batch_size,
+        temperature=float(args.temperature),
+        stop_at_answer=args.stop_at_answer,
+        device=args.device,
+        dtype=args.dtype,
+    )
+
+
+_NOT_CONFIG = ("resume", "output", "bench", "command", "func")
+
+
+def _run(args: argparse.Namespace, runner) -> int:
+    from evals.rundir import RunDir, code_sha256
+
+    _check_backend_options(args)
+    config = {k: v for k, v in vars(args).items() if k not in _NOT_CONFIG}
+    config["code_sha256"] = code_sha256()
+    with RunDir(args.output) as rundir:
+        rundir.check_config(config, args.resume)
+        try:
+            return runner(args, lambda: make_backend(args), rundir)
+        except KeyboardInterrupt:
+            print("interrupted: finished rows are saved; rerun with --resume", file=sys.stderr)
+            return 130
+
+
+def metbench_run(args: argparse.Namespace) -> int:
+    from evals import metbench_run as runner
+
+    if args.limit < 1 or not all(1 <= n <= 100 for n in args.actions):
+        raise ConfigError("--limit must be positive and --actions must lie in 1..100")
+    data = {}
+    for item in args.data or []:
+        domain, sep, path = item.partition("=")
+        if not sep or domain not in runner.HUB:
+            raise ConfigError("--data takes DOMAIN=PATH with DOMAIN in chess, shell, minecraft")
+        data[domain] = path
+    args.data = data
+    if args.prompt == "training" and "image" in args.modalities:
+        raise ConfigError("--prompt training is text only; use --modalities text")
+    if args.backend == "hf" and "image" in args.modalities:
+        raise ConfigError(
+            "the hf backend runs text models; use --modalities text (images need --backend api)"
+        )
+    return _run(args, runner.run)
+
+
+def catbench_run(args: argparse.Namespace) -> int:
+    from evals import catbench_run as runner
+
+    if args.nl and args.setting != "A+E":
+        raise ConfigError("--nl is a variant of the A+E setting")
+    return _run(args, runner.run)
+
+
+def report(args: argparse.Namespace) -> int:
+    from evals.report import write_report
+
+    path = write_report(args.dirs, args.out)
+    print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="python -m evals", description=__doc__)
     benches = parser.add_subparsers(dest="bench", required=True, parser_class=OneLineParser)
@@ -48,6 +200,35 @@ def build_parser() -> argparse.ArgumentParser:
     met = benches.add_parser("metbench", help="MET-Bench").add_subparsers(
         dest="command", required=True, parser_class=OneLineParser
     )
+    p = met.add_parser("run", help="evaluate a model on MET-Bench")
+    _backend_options(p)
+    p.add_argument(
+        "--domains", nargs="+", choices=("chess", "shell", "minecraft"), default=["chess", "shell"]
+    )
+    p.add_argument("--modalities", nargs="+", choices=("text", "image"), default=["text"])
+    p.add_argument(
+        "--actions",
+        nargs="+",
+        type=int,
+        default=[10],
+        help="number of actions; several give an accuracy-vs-actions sweep",
+    )
+    p.add_argument("--limit", type=int, default=500, help="examples per domain")
+    p.add_argument(
+        "--prompt",
+        choices=("paper", "zero-shot", "chain-of-thought", "training"),
+        default="paper",
+        help="paper = the official defaults per domain",
+    )
+    p.add_argument(
+        "--data",
+        action="append",
+        metavar="DOMAIN=PATH",
+        help="official-schema test records (Parquet, JSON Lines or datasets folder)",
+    )
+    p.add_argument("--hub", action="store_true", help="the pinned HF hub datasets (online)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the generated test split")
+    p.set_defaults(func=metbench_run)
     p = met.add_parser("score", help="rescore a <domain>-<modality>.jsonl of responses")
     p.add_argument("file")
     p.set_defaults(func=metbench_score)
@@ -55,6 +236,13 @@ def build_parser() -> argparse.ArgumentParser:
     cat = benches.add_parser("catbench", help="CaT-Bench").add_subparsers(
         dest="command", required=True, parser_class=OneLineParser
     )
+    p = cat.add_parser("run", help="evaluate a model on CaT-Bench")
+    _backend_options(p)
+    p.add_argument("--questions", required=True, help="question records (file) or an HF id")
+    p.add_argument("--setting", choices=catbench.SETTINGS, default="A+E")
+    p.add_argument("--nl", action="store_true", help="A+E with 'Answer 1:/Answer 2:' lines")
+    p.add_argument("--limit", type=int, default=0, help="first N questions (0 = all)")
+    p.set_defaults(func=catbench_run)
     p = cat.add_parser("score", help="score CaT-Bench question records with a `response`")
     p.add_argument("file")
     p.add_argument(
@@ -69,6 +257,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model-dir", required=True, help="reference_answers/<model>")
     p.add_argument("--out", required=True)
     p.set_defaults(func=catbench_reference)
+    p = benches.add_parser("report", help="Markdown report and plots of run folders")
+    p.add_argument("dirs", nargs="+", help="run folders, or a training run's output folder")
+    p.add_argument("--out", default=None, help="report folder (default: the first DIR)")
+    p.set_defaults(func=report)
     return parser
 
 
@@ -80,7 +272,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyError as exc:
-        print(f"error: {args.file}: a row lacks the field {exc}", file=sys.stderr)
+        where = getattr(args, "file", None) or getattr(args, "output", "input")
+        print(f"error: {where}: a row lacks the field {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"error: {exc.filename}: {exc.strerror}", file=sys.stderr)

@@ -14,3 +14,15 @@ def catbench_dir() -> Path:
     if not (path / "catbench_test_real_2840.jsonl").exists():
         pytest.skip(f"CaT-Bench data not found at {path} (expected ../shared/catbench)")
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_model(tmp_path_factory) -> Path:
+    """A small randomly initialised checkpoint built locally (tokenizer included)."""
+    from train.default_model import TinyModelConfig, build_default_model
+
+    path = tmp_path_factory.mktemp("tiny-model")
+    config = TinyModelConfig(
+        hidden_size=32, layers=1, heads=2, intermediate_size=64, vocab_size=512
+    )
+    return build_default_model(path, config)

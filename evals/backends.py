@@ -1,0 +1,343 @@
+"""Model backends: local Hugging Face models (batched greedy generation) and
+OpenAI-compatible chat endpoints (concurrent requests with retries).
+
+`generate(prompts)` takes chat messages (or plain prompt strings) and returns one dict per
+prompt, in order: `{"response", "finish_reason", "usage"}` on success, or `{"error",
+"status_code"[, "error_detail"]}`. Request bodies and credentials are never returned.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import threading
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+from urllib.parse import urlsplit
+
+from data_gen.config import ConfigError
+from rewards.metbench import FINAL_ANSWER
+
+Prompt = str | list[dict]
+ABORT_STATUS = (400, 401, 402, 403, 404)  # not worth retrying: stop the run
+
+
+class BackendError(Exception):
+    """A request failure with an HTTP status code, when there is one."""
+
+    def __init__(self, message: str, status_code: int | None = None) -> None:
+        super().__init__(message)
+        self.status_code = status_code
+
+
+def message_text(messages: Prompt) -> str:
+    """Plain text of a prompt: the string itself, or the text parts of its messages."""
+    if isinstance(messages, str):
+        return messages
+    parts = []
+    for message in messages:
+        content = message["content"]
+        if isinstance(content, str):
+            parts.append(content)
+        else:
+            parts.extend(p["text"] for p in content if p.get("type") == "text")
+    return "".join(parts)
+
+
+def has_images(messages: Prompt) -> bool:
+    return not isinstance(messages, str) and any(
+        isinstance(m["content"], list) and any(p.get("type") == "image_url" for p in m["content"])
+        for m in messages
+    )
+
+
+# --- Hugging Face ----------------------------------------------------------------------------
+
+
+class _AnswerLineStop:
+    """Per-row stop once the generated text holds a complete `FINAL ANSWER: ...` line."""
+
+    def __init__(self, tokenizer: Any, prompt_len: int, rows: int) -> None:
+        self.tokenizer = tokenizer
+        self.prompt_len = prompt_len
+        self.text = [""] * rows
+        self.done: list[bool] = [False] * rows
+
+    def __call__(self, input_ids: Any, scores: Any, **kwargs: Any) -> Any:
+        import torch
+
+        if input_ids.shape[1] > self.prompt_len:
+            last = input_ids[:, -1].tolist()
+            for i, token in enumerate(last):
+                if self.done[i]:
+                    continue
+                piece = self.tokenizer.decode([token], skip_special_tokens=True)
+                self.text[i] += piece
+                if "\n" in piece and _has_answer_line(self.text[i]):
+                    self.done[i] = True
+        return torch.tensor(self.done, dtype=torch.bool, device=input_ids.device)
+
+
+def _has_answer_line(text: str) -> bool:
+    for match in FINAL_ANSWER.finditer(text):
+        rest = text[match.end() :]
+        line, newline, _ = rest.partition("\n")
+        if newline and line.strip():
+            return True
+    return False
+
+
+class HFBackend:
+    """Any causal LM by name or local path, optionally with a PEFT LoRA adapter."""
+
+    def __init__(
+        self,
+        model: str,
+        adapter: str | None = None,
+        revision: str = "main",
+        max_tokens: int = 512,
+        batch_size: int = 16,
+        temperature: float = 0.0,
+        stop_at_answer: bool = True,
+        device: str = "auto",
+        dtype: str = "auto",
+        seed: int = 0,
+    ) -> None:
+        import torch
+        from transformers import AutoModelForCausalLM, AutoTokenizer
+
+        self.max_tokens = max_tokens
+        self.batch_size = batch_size
+        self.temperature = temperature
+        self.stop_at_answer = stop_at_answer
+        self.seed = seed
+        if device == "auto":
+            device = "cuda" if torch.cuda.is_available() else "cpu"
+        self.device = device
+        torch_dtype = {
+            "auto": torch.float32 if device == "cpu" else "auto",
+            "float32": torch.float32,
+            "bfloat16": torch.bfloat16,
+            "float16": torch.float16,
+        }[dtype]
+        try:
+            self.tokenizer = AutoTokenizer.from_pretrained(model, revision=revision)
+            self.model = AutoModelForCausalLM.from_pretrained(
+                model, revision=revision, dtype=torch_dtype
+            )
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"cannot load model {model!r}: {_first_line(exc)}") from None
+        if adapter is not None:
+            from peft import PeftModel
+
+            try:
+                self.model = PeftModel.from_pretrained(self.model, adapter).merge_and_unload()
+            except (OSError, ValueError) as exc:
+                raise ConfigError(f"cannot load adapter {adapter!r}: {_first_line(exc)}") from None
+        self.model.to(device).eval()
+        self.tokenizer.padding_side = "left"
+        if self.tokenizer.pad_token is None:
+            self.tokenizer.pad_token = self.tokenizer.eos_token
+        self.limit = getattr(self.model.config, "max_position_embeddings", None)
+
+    def prompt_text(self, prompt: Prompt) -> str:
+        """Chat-templated text when the tokenizer has a template, else the raw text."""
+        if isinstance(prompt, str) or not getattr(self.tokenizer, "chat_template", None):
+            return message_text(prompt)
+        messages = [{"role": m["role"], "content": message_text([m])} for m in prompt]
+        return self.tokenizer.apply_chat_template(
+            messages, add_generation_prompt=True, tokenize=False
+        )
+
+    def generate(self, prompts: Sequence[Prompt]) -> list[dict]:
+        results: list[dict | None] = [None] * len(prompts)
+        encoded = []
+        for i, prompt in enumerate(prompts):
+            if has_images(prompt):
+                results[i] = {
+                    "error": "ValueError",
+                    "status_code": None,
+                    "error_detail": "text model given image inputs; use --modalities text",
+                }
+                continue
+            ids = self.tokenizer(self.prompt_text(prompt), add_special_tokens=True)["input_ids"]
+            if self.limit is not None and len(ids) + self.max_tokens > self.limit:
+                detail = (
+                    f"prompt of {len(ids)} tokens + max_tokens {self.max_tokens} exceeds "
+                    f"max_position_embeddings {self.limit}"
+                )
+                results[i] = {"error": "ValueError", "status_code": None, "error_detail": detail}
+                continue
+            encoded.append((i, ids))
+        encoded.sort(key=lambda item: -len(item[1]))  # similar lengths share a batch
+        for start in range(0, len(encoded), self.batch_size):
+            batch = encoded[start : start + self.batch_size]
+            for (i, _), out in zip(
+                batch, self._generate_batch([ids for _, ids in batch]), strict=True
+            ):
+                results[i] = out
+        return results  # type: ignore[return-value]
+
+    def _generate_batch(self, batch: list[list[int]]) -> list[dict]:
+        import torch
+        from transformers import StoppingCriteriaList
+
+        pad = self.tokenizer.pad_token_id
+        width = max(len(ids) for ids in batch)
+        input_ids = torch.tensor([[pad] * (width - len(ids)) + ids for ids in batch])
+        mask = torch.tensor([[0] * (width - len(ids)) + [1] * len(ids) for ids in batch])
+        stop = _AnswerLineStop(self.tokenizer, width, len(batch))
+        kwargs: dict[str, Any] = {"do_sample": False}
+        if self.temperature > 0:
+            torch.manual_seed(self.seed)
+            kwargs = {"do_sample": True, "temperature": self.temperature}
+        with torch.inference_mode():
+            output = self.model.generate(
+                input_ids=input_ids.to(self.device),
+                attention_mask=mask.to(self.device),
+                max_new_tokens=self.max_tokens,
+                pad_token_id=pad,
+                eos_token_id=self.tokenizer.eos_token_id,
+                stopping_criteria=StoppingCriteriaList([stop]) if self.stop_at_answer else None,
+                top_p=None,
+                top_k=None,
+                **kwargs,
+            )
+        results = []
+        eos = self.tokenizer.eos_token_id
+        for row, ids in enumerate(batch):
+            new = output[row, width:].tolist()
+            if eos in new:
+                new = new[: new.index(eos) + 1]
+                reason = "stop"
+            elif stop.done[row]:
+                reason = "stop"
+            else:
+                while new and new[-1] == pad:
+                    new.pop()
+                reason = "length" if len(new) >= self.max_tokens else "stop"
+            text = self.tokenizer.decode(new, skip_special_tokens=True)
+            usage = {"prompt_tokens": len(ids), "completion_tokens": len(new)}
+            results.append({"response": text, "finish_reason": reason, "usage": usage})
+        return results
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+# --- OpenAI-compatible API -------------------------------------------------------------------
+
+
+def check_base_url(url: str) -> None:
+    parts = urlsplit(url)
+    if parts.scheme not in ("http", "https") or not parts.netloc:
+        raise ConfigError(f"--base-url must be an http(s) URL, got {url!r}")
+    if parts.username or parts.password or parts.query:
+        raise ConfigError("--base-url may not carry credentials or a query; use --api-key-env")
+
+
+class APIBackend:
+    """POST /chat/completions with retries and exponential backoff; a 400-404 status stops the
+    run (the remaining prompts become `Aborted` rows)."""
+
+    def __init__(
+        self,
+        model: str,
+        base_url: str = "https://api.openai.com/v1",
+        api_key_env: str = "OPENAI_API_KEY",
+        max_tokens: int = 4096,
+        token_parameter: str = "max_completion_tokens",
+        temperature: str | float = 0,
+        reasoning_effort: str | None = None,
+        timeout: float = 180,
+        workers: int = 4,
+        retries: int = 3,
+        backoff: float = 1.0,
+    ) -> None:
+        check_base_url(base_url)
+        self.url = base_url.rstrip("/") + "/chat/completions"
+        self.model = model
+        self.api_key_env = api_key_env
+        if not os.environ.get(api_key_env):
+            raise ConfigError(f"environment variable {api_key_env} (the API key) is not set")
+        self.max_tokens = max_tokens
+        self.token_parameter = token_parameter
+        self.temperature = temperature
+        self.reasoning_effort = reasoning_effort
+        self.timeout = timeout
+        self.workers = workers
+        self.retries = retries
+        self.backoff = backoff
+        self.stop = threading.Event()
+
+    def _body(self, prompt: Prompt) -> bytes:
+        messages = [{"role": "user", "content": prompt}] if isinstance(prompt, str) else prompt
+        body: dict[str, Any] = {
+            "model": self.model,
+            "messages": messages,
+            self.token_parameter: self.max_tokens,
+        }
+        if self.temperature != "omit":
+            body["temperature"] = float(self.temperature)
+        if self.reasoning_effort:
+            body["reasoning_effort"] = self.reasoning_effort
+        return json.dumps(body).encode()
+
+    def _request(self, body: bytes) -> dict:
+        request = urllib.request.Request(
+            self.url,
+            data=body,
+            headers={
+                "Content-Type": "application/json",
+                "Authorization": f"Bearer {os.environ.get(self.api_key_env, '')}",
+            },
+        )
+        try:
+            with urllib.request.urlopen(request, timeout=self.timeout) as response:
+                payload = response.read()
+        except urllib.error.HTTPError as exc:
+            raise BackendError(f"HTTP {exc.code}", exc.code) from None
+        except (urllib.error.URLError, TimeoutError, ConnectionError) as exc:
+            raise BackendError(f"connection failed: {type(exc).__name__}") from None
+        try:
+            data = json.loads(payload)
+            choice = data["choices"][0]
+            content = choice["message"].get("content") or ""
+        except (ValueError, KeyError, IndexError, TypeError, AttributeError):
+            raise BackendError("malformed response from server") from None
+        if not isinstance(content, str):
+            raise BackendError("malformed response from server")
+        usage = data.get("usage") if isinstance(data.get("usage"), dict) else None
+        return {"response": content, "finish_reason": choice.get("finish_reason"), "usage": usage}
+
+    def _one(self, prompt: Prompt) -> dict:
+        if self.stop.is_set():
+            return {"error": "Aborted", "status_code": None}
+        body = self._body(prompt)
+        for attempt in range(self.retries + 1):
+            try:
+                return self._request(body)
+            except BackendError as exc:
+                status = exc.status_code
+                final = attempt == self.retries or status in ABORT_STATUS
+                if final:
+                    if status in ABORT_STATUS:
+                        self.stop.set()
+                    return {
+                        "error": "APIError",
+                        "status_code": status,
+                        "error_detail": str(exc)[:500],
+                    }
+                time.sleep(self.backoff * 2**attempt * (0.5 + random.random()))
+        raise AssertionError("unreachable")
+
+    def generate(self, prompts: Sequence[Prompt]) -> list[dict]:
+        with ThreadPoolExecutor(max_workers=self.workers) as pool:
+            return list(pool.map(self._one, prompts))

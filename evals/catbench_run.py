@@ -1,0 +1,122 @@
+"""`python -m evals catbench run`: ask a model the CaT-Bench questions in the paper's layout.
+
+The A+E prompt (and its two-line `--nl` variant) is the exact text in the `model_input` column
+of the authors' answer dumps (a test checks every dumped prompt). The A and E+A wordings are
+not in the dumps; they follow the layout with the instruction and answer request adapted.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tqdm import tqdm
+
+from data_gen.config import ConfigError
+from data_gen.records import fingerprint, read_records
+from rewards.catbench import SETTINGS, score_responses
+
+_INTRO = (
+    "Given a goal, a procedure to achieve that goal and a question about the steps in the "
+    "procedure, you are required to answer the "
+)
+_JSON_AE = (
+    'Format your answer as JSON with the key value pairs "binary_answer": "yes/no answer to Q1", '
+    '"why_answer": "one sentence answer to Q2"'
+)
+_JSON_EA = (
+    'Format your answer as JSON with the key value pairs "why_answer": "one sentence answer to '
+    'Q1", "binary_answer": "yes/no answer to Q2"'
+)
+_NL_AE = (
+    "Format your answer as follows:\n\nAnswer 1: yes/no\nAnswer 2: your answer in one sentence\n\n"
+)
+PROMPT_KEYS = {"A": "basic_binary", "A+E": "basic_binary_explain", "E+A": "explain_binary"}
+
+
+def catbench_prompt(question: dict, setting: str = "A+E", nl: bool = False) -> str:
+    if setting not in SETTINGS:
+        raise ConfigError(f"unknown setting {setting!r} (choose from {', '.join(SETTINGS)})")
+    steps = "\n".join(f"{i}. {step}" for i, step in enumerate(question["steps"], start=1))
+    plural = "question in one sentence" if setting == "A" else "questions"
+    body = f"{_INTRO}{plural}.\n\nGoal: {question['title']}\n\nProcedure:\n{steps}\n\n\n"
+    q = question["binary_question"]
+    if setting == "A":
+        return f"{body}{q} Answer with yes or no.\n\n"
+    if setting == "A+E":
+        return f"{body}1. {q}\n2. Explain why or why not.\n\n{_NL_AE if nl else _JSON_AE}"
+    return f"{body}1. Explain why or why not: {q}\n2. {q}\n\n{_JSON_EA}"
+
+
+def question_id(index: int, question: dict) -> tuple[str, str]:
+    key = [
+        question.get("title"),
+        question.get("step_pair_idx_asked_about"),
+        question.get("question_type"),
+    ]
+    return f"catbench-{index:05d}", fingerprint(key)
+
+
+def load_questions(spec: str) -> list[dict]:
+    """Questions from a local file, or from a Hugging Face dataset id (split `test`)."""
+    from pathlib import Path
+
+    if Path(spec).exists():
+        rows = list(read_records(spec))
+    else:
+        try:
+            from datasets import load_dataset
+
+            rows = [dict(r) for r in load_dataset(spec, split="test")]
+        except Exception as exc:
+            raise ConfigError(f"cannot read questions {spec!r}: not a file, and {exc}") from None
+    required = ("title", "steps", "binary_question", "label", "step_pair_idx_asked_about")
+    for number, row in enumerate(rows, start=1):
+        missing = [k for k in required if k not in row]
+        if missing:
+            raise ConfigError(f"{spec}: question {number} lacks {', '.join(missing)}")
+    return rows
+
+
+def run(args: Any, make_backend: Any, rundir: Any) -> int:
+    questions = load_questions(args.questions)[: args.limit or None]
+    backend = make_backend()
+    setting = args.setting
+    name = f"catbench-{setting}.jsonl"
+    previous = rundir.compact(name) if args.resume else {}
+    rows = list(previous.values())
+    pending = []
+    for index, question in enumerate(questions):
+        example_id, key = question_id(index, question)
+        if example_id not in previous:
+            pending.append(dict(question, example_id=example_id, fingerprint=key))
+    step = max(1, args.batch_size * 4)
+    prompt_key = PROMPT_KEYS[setting] + ("_nl" if args.nl else "")
+    with tqdm(
+        total=len(questions), initial=len(rows), desc=f"catbench/{setting}", unit="q", disable=None
+    ) as bar:
+        for start in range(0, len(pending), step):
+            chunk = pending[start : start + step]
+            prompts = [catbench_prompt(q, setting, args.nl) for q in chunk]
+            outputs = backend.generate(prompts)
+            new = [
+                dict(q, setting=setting, prompt_key=prompt_key, model_input=p) | out
+                for q, p, out in zip(chunk, prompts, outputs, strict=True)
+            ]
+            rundir.append(name, new)
+            rows.extend(new)
+            bar.update(len(new))
+    good = [r for r in rows if not r.get("error")]
+    summary = score_responses(good, setting)
+    summary.update(
+        completed=len(good),
+        errors=len(rows) - len(good),
+        expected=len(questions),
+        status="complete" if len(good) == len(questions) else "incomplete",
+    )
+    rundir.update_summary(f"catbench/{setting}", summary)
+    print(
+        f"catbench/{setting}: macro F1 {summary['macro_f1']:.3f}, TC {summary['tc']:.2f}%, "
+        f"unparsed {summary['unparsed']:.1%}; {summary['errors']} errors",
+        flush=True,
+    )
+    return 1 if summary["errors"] else 0

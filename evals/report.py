@@ -1,0 +1,254 @@
+"""`python -m evals report DIR [DIR ...]`: a Markdown report with PNG plots.
+
+A DIR is a benchmark run folder (it holds `summary.json`) or a training run folder whose
+`evals/<name>/summary.json` files (base, warm-start, checkpoint-N, final) are compared side by
+side. Plots: MET-Bench accuracy with 95% intervals per task and run, accuracy against the number
+of actions, and CaT-Bench P/R/F1 and temporal consistency per run.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from data_gen.records import DataError
+
+_KEY = re.compile(r"^(?P<task>[^/]+/[^@]+)(?:@(?P<n>\d+))?$")
+
+
+def _order(name: str) -> tuple:
+    if name == "base":
+        return (0, 0)
+    if name == "warm-start":
+        return (1, 0)
+    match = re.fullmatch(r"checkpoint-(\d+)", name)
+    if match:
+        return (2, int(match.group(1)))
+    return (3, 0) if name == "final" else (4, name)
+
+
+def collect(dirs: list[str | Path]) -> list[tuple[str, dict]]:
+    """(label, summaries) per run, in order: each DIR, or each of its evals/* subfolders."""
+    runs = []
+    for d in map(Path, dirs):
+        if (d / "summary.json").exists():
+            runs.append((d.name, _load(d / "summary.json")))
+        elif (d / "evals").is_dir():
+            subs = [s for s in (d / "evals").iterdir() if (s / "summary.json").exists()]
+            prefix = f"{d.name}:" if len(dirs) > 1 else ""
+            for sub in sorted(subs, key=lambda s: _order(s.name)):
+                runs.append((prefix + sub.name, _load(sub / "summary.json")))
+        else:
+            raise DataError(f"{d}: no summary.json and no evals/*/summary.json")
+    if not runs:
+        raise DataError("nothing to report")
+    return runs
+
+
+def _load(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise DataError(f"{path}: unreadable summary ({exc})") from None
+    if not isinstance(data, dict):
+        raise DataError(f"{path}: expected a JSON object")
+    return data
+
+
+def _metbench_keys(runs: list[tuple[str, dict]]) -> list[str]:
+    keys = {k for _, s in runs for k in s if not k.startswith("catbench/")}
+    return sorted(keys, key=lambda k: (_KEY.match(k)["task"], int(_KEY.match(k)["n"] or 0)))
+
+
+def _fmt_ci(s: dict) -> str:
+    low, high = s.get("accuracy_ci_lower"), s.get("accuracy_ci_upper")
+    ci = f" [{low:.3f}, {high:.3f}]" if low is not None else ""
+    return f"{s['accuracy']:.3f}{ci}"
+
+
+def _plot_accuracy(runs, keys, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(keys) * max(1, len(runs)) / 2), 4))
+    width = 0.8 / len(runs)
+    for r, (label, summaries) in enumerate(runs):
+        xs, ys, err = [], [], [[], []]
+        for i, key in enumerate(keys):
+            s = summaries.get(key)
+            if s is None:
+                continue
+            xs.append(i + r * width)
+            ys.append(s["accuracy"])
+            low = s.get("accuracy_ci_lower")
+            high = s.get("accuracy_ci_upper")
+            err[0].append(max(0.0, s["accuracy"] - (low if low is not None else s["accuracy"])))
+            err[1].append(max(0.0, (high if high is not None else s["accuracy"]) - s["accuracy"]))
+        ax.bar(xs, ys, width, yerr=err, capsize=3, label=label)
+    ax.set_xticks(
+        [i + width * (len(runs) - 1) / 2 for i in range(len(keys))], keys, rotation=30, ha="right"
+    )
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("accuracy (95% CI)")
+    ax.set_title("MET-Bench accuracy")
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_sweep(runs, keys, path: Path) -> bool:
+    import matplotlib.pyplot as plt
+
+    tasks: dict[str, list[int]] = {}
+    for key in keys:
+        m = _KEY.match(key)
+        if m["n"]:
+            tasks.setdefault(m["task"], []).append(int(m["n"]))
+    tasks = {t: sorted(set(ns)) for t, ns in tasks.items() if len(set(ns)) > 1}
+    if not tasks:
+        return False
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4), squeeze=False)
+    for ax, (task, ns) in zip(axes[0], tasks.items(), strict=True):
+        for label, summaries in runs:
+            pts = [(n, summaries[f"{task}@{n}"]) for n in ns if f"{task}@{n}" in summaries]
+            if not pts:
+                continue
+            x = [n for n, _ in pts]
+            y = [s["accuracy"] for _, s in pts]
+            low = [
+                s.get("accuracy_ci_lower")
+                if s.get("accuracy_ci_lower") is not None
+                else s["accuracy"]
+                for _, s in pts
+            ]
+            high = [
+                s.get("accuracy_ci_upper")
+                if s.get("accuracy_ci_upper") is not None
+                else s["accuracy"]
+                for _, s in pts
+            ]
+            ax.plot(x, y, marker="o", label=label)
+            ax.fill_between(x, low, high, alpha=0.15)
+        ax.set_title(task)
+        ax.set_xlabel("number of actions")
+        ax.set_ylabel("accuracy")
+        ax.set_ylim(0, 1.05)
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def _plot_catbench(runs, keys, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax_tc) = plt.subplots(1, 2, figsize=(11, 4))
+    metrics = [
+        ("dep", "precision"),
+        ("dep", "recall"),
+        ("dep", "f1"),
+        ("nondep", "precision"),
+        ("nondep", "recall"),
+        ("nondep", "f1"),
+    ]
+    labels = [f"{c} {m[0].upper()}" for c, m in metrics] + ["macro F1"]
+    entries = [(f"{label} {key[9:]}", s[key]) for label, s in runs for key in keys if key in s]
+    width = 0.8 / max(1, len(entries))
+    for e, (label, s) in enumerate(entries):
+        values = [s[c][m] for c, m in metrics] + [s["macro_f1"]]
+        ax.bar([i + e * width for i in range(len(values))], values, width, label=label)
+    ax.set_xticks(
+        [i + width * (len(entries) - 1) / 2 for i in range(len(labels))],
+        labels,
+        rotation=30,
+        ha="right",
+    )
+    ax.set_ylim(0, 1.05)
+    ax.set_title("CaT-Bench precision / recall / F1")
+    ax.legend(fontsize="small")
+    ax_tc.bar(range(len(entries)), [s["tc"] for _, s in entries])
+    ax_tc.set_xticks(range(len(entries)), [label for label, _ in entries], rotation=30, ha="right")
+    ax_tc.set_ylim(0, 100)
+    ax_tc.set_title("temporal consistency (%)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _prf(metrics: dict, cls: str) -> str:
+    return "/".join(f"{metrics[cls][x]:.2f}" for x in ("precision", "recall", "f1"))
+
+
+def write_report(dirs: list[str], out: str | None = None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    runs = collect(dirs)
+    out_dir = Path(out or dirs[0])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lines = ["# Evaluation report", "", "Runs: " + ", ".join(f"`{label}`" for label, _ in runs), ""]
+    keys = _metbench_keys(runs)
+    if keys:
+        _plot_accuracy(runs, keys, out_dir / "metbench_accuracy.png")
+        lines += [
+            "## MET-Bench",
+            "",
+            "Accuracy with 95% interval (chess: board-square "
+            "accuracy, clustered by example; choice tasks: Wilson).",
+            "",
+            "| run | " + " | ".join(keys) + " |",
+            "|---" * (len(keys) + 1) + "|",
+        ]
+        for label, s in runs:
+            cells = [_fmt_ci(s[k]) if k in s else "" for k in keys]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        chess = [k for k in keys if k.startswith("chess/")]
+        if chess:
+            lines += [
+                "",
+                "Chess extras: exact FEN / exact board / changed-square accuracy / legal boards.",
+                "",
+                "| run | " + " | ".join(chess) + " |",
+                "|---" * (len(chess) + 1) + "|",
+            ]
+            for label, s in runs:
+                cells = [
+                    "{:.3f} / {:.3f} / {:.3f} / {:.3f}".format(
+                        s[k].get("exact_match", 0),
+                        s[k].get("exact_board_match", 0),
+                        s[k].get("changed_square_accuracy", 0),
+                        s[k].get("legal_board_rate", 0),
+                    )
+                    if k in s
+                    else ""
+                    for k in chess
+                ]
+                lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        lines += ["", "![MET-Bench accuracy](metbench_accuracy.png)", ""]
+        if _plot_sweep(runs, keys, out_dir / "accuracy_vs_actions.png"):
+            lines += ["![Accuracy vs number of actions](accuracy_vs_actions.png)", ""]
+    cat = sorted({k for _, s in runs for k in s if k.startswith("catbench/")})
+    if cat:
+        _plot_catbench(runs, cat, out_dir / "catbench.png")
+        lines += [
+            "## CaT-Bench",
+            "",
+            "| run | setting | Dep P/R/F1 | NonDep P/R/F1 | macro F1 | "
+            "TC % | unparsed | yes-rate | n |",
+            "|---" * 9 + "|",
+        ]
+        for label, s in runs:
+            for k in cat:
+                if k in s:
+                    m = s[k]
+                    lines.append(
+                        f"| {label} | {k[9:]} | {_prf(m, 'dep')} | {_prf(m, 'nondep')} | "
+                        f"{m['macro_f1']:.3f} | {m['tc']:.2f} | {m['unparsed']:.3f} | "
+                        f"{m['yes_rate']:.3f} | {m['n']} |"
+                    )
+        lines += ["", "![CaT-Bench](catbench.png)", ""]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines))
+    return path

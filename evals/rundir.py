@@ -1,0 +1,135 @@
+"""An output folder of a benchmark run: lock, config, response files and summary.
+
+Responses are appended and flushed one batch at a time, so a killed run loses at most the batch
+in flight. On `--resume` a truncated last line is dropped, failed rows are retried, and the file
+is compacted to one row per example before new rows are added.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+from data_gen.config import ConfigError
+from data_gen.records import DataError, atomic_path
+
+PACKAGES = ("data_gen", "rewards", "evals")
+
+
+def code_sha256() -> str:
+    root = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for path in sorted(p for pkg in PACKAGES for p in (root / pkg).glob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def write_json(path: Path, obj: object) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(obj, indent=2) + "\n")
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunDir:
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.lock = self.path / ".running"
+
+    def __enter__(self) -> RunDir:
+        self.path.mkdir(parents=True, exist_ok=True)
+        for _ in range(2):
+            try:
+                fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
+            except FileExistsError:
+                try:
+                    pid = int(self.lock.read_text().strip() or 0)
+                except (OSError, ValueError):
+                    pid = 0
+                if pid and _pid_alive(pid) and pid != os.getpid():
+                    raise ConfigError(f"{self.path} is in use by process {pid}") from None
+                self.lock.unlink(missing_ok=True)  # left by a killed run
+                continue
+            with os.fdopen(fd, "w") as handle:
+                handle.write(str(os.getpid()))
+            return self
+        raise ConfigError(f"cannot lock {self.path}")
+
+    def __exit__(self, *exc: object) -> None:
+        self.lock.unlink(missing_ok=True)
+
+    def check_config(self, config: dict, resume: bool) -> None:
+        """Write config.json, or on resume require the stored one to match."""
+        path = self.path / "config.json"
+        config = json.loads(json.dumps(config))
+        if path.exists():
+            stored = json.loads(path.read_text())
+            if not resume:
+                raise ConfigError(f"{self.path} already holds a run; use a new folder or --resume")
+            changed = sorted(
+                k
+                for k in set(stored) | set(config)
+                if k != "code_sha256" and stored.get(k) != config.get(k)
+            )
+            if changed:
+                raise ConfigError(
+                    f"--resume with a changed configuration ({', '.join(changed)}); "
+                    "use the original options or a new folder"
+                )
+        elif resume:
+            raise ConfigError(f"no run to resume in {self.path}")
+        else:
+            write_json(path, config)
+
+    def read_rows(self, name: str, repair: bool = False) -> list[dict]:
+        """Rows of a response file; with `repair`, an unterminated last line is dropped."""
+        path = self.path / name
+        if not path.exists():
+            return []
+        data = path.read_bytes()
+        lines = data.splitlines(keepends=True)
+        rows = []
+        for number, line in enumerate(lines, start=1):
+            try:
+                rows.append(json.loads(line))
+            except (json.JSONDecodeError, UnicodeDecodeError):
+                if repair and number == len(lines) and not line.endswith(b"\n"):
+                    break  # a write cut short by a kill
+                raise DataError(f"{path}:{number}: not valid JSON") from None
+        return rows
+
+    def compact(self, name: str) -> dict[str, dict]:
+        """Keep the last successful row per example, dropping failed ones (to be retried);
+        the file is rewritten atomically. Returns the kept rows by example id."""
+        good: dict[str, dict] = {}
+        for row in self.read_rows(name, repair=True):
+            if not row.get("error"):
+                good[row["example_id"]] = row
+        path = self.path / name
+        if path.exists():
+            with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as out:
+                for row in good.values():
+                    out.write(json.dumps(row) + "\n")
+        return good
+
+    def append(self, name: str, rows: list[dict]) -> None:
+        with open(self.path / name, "a", encoding="utf-8") as out:
+            out.write("".join(json.dumps(row) + "\n" for row in rows))
+            out.flush()
+            os.fsync(out.fileno())
+
+    def update_summary(self, key: str, summary: dict) -> None:
+        path = self.path / "summary.json"
+        summaries = json.loads(path.read_text()) if path.exists() else {}
+        summaries[key] = summary
+        write_json(path, summaries)

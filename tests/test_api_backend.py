@@ -1,0 +1,203 @@
+"""The api backend against a small OpenAI-compatible server on loopback."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+import pytest
+
+from evals.backends import APIBackend
+
+KEY = "sk-test-secret-123"
+
+
+class Server:
+    """Answers `FINAL ANSWER: k` with k from a hash of the prompt; scripted failures."""
+
+    def __init__(self, mode: str = "ok") -> None:
+        self.mode = mode
+        self.seen: dict[str, int] = {}
+        self.answers: dict[str, str] = {}
+        self.lock = threading.Lock()
+        server = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args):
+                pass
+
+            def do_POST(self):
+                body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+                assert self.path == "/v1/chat/completions"
+                auth_ok = self.headers.get("Authorization") == f"Bearer {KEY}"
+                status, payload = server.reply(body, auth_ok)
+                data = payload if isinstance(payload, bytes) else json.dumps(payload).encode()
+                self.send_response(status)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
+        threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
+
+    def reply(self, body: dict, auth_ok: bool):
+        if not auth_ok or self.mode == "unauthorised":
+            return 401, {"error": {"message": "bad key"}}
+        content = body["messages"][0]["content"]
+        if isinstance(content, list):  # image prompts: text parts and base64 PNG parts
+            self.images = getattr(self, "images", 0) + sum(
+                p["type"] == "image_url" for p in content
+            )
+            text = "".join(
+                p.get("text", "") + p.get("image_url", {}).get("url", "") for p in content
+            )
+        else:
+            text = content
+        digest = hashlib.sha256(text.encode()).digest()
+        with self.lock:
+            self.seen[text] = self.seen.get(text, 0) + 1
+            attempt = self.seen[text]
+        if self.mode == "flaky" and digest[1] % 3 == 0 and attempt == 1:
+            return 500, {"error": "try again"}
+        if self.mode == "flaky" and digest[1] % 7 == 1:
+            return 200, b"<html>not json</html>"
+        answer = f"Tracking...\nFINAL ANSWER: {digest[0] % 3 + 1}"
+        with self.lock:
+            self.answers[text] = answer
+        return 200, {
+            "choices": [
+                {"message": {"role": "assistant", "content": answer}, "finish_reason": "stop"}
+            ],
+            "usage": {"prompt_tokens": 10, "completion_tokens": 5},
+        }
+
+    def close(self):
+        self.httpd.shutdown()
+
+
+@pytest.fixture
+def server(request):
+    srv = Server(getattr(request, "param", "ok"))
+    yield srv
+    srv.close()
+
+
+def _run(server, out, extra=()):
+    env = dict(os.environ, LOOPBACK_KEY=KEY)
+    cmd = [
+        sys.executable,
+        "-m",
+        "evals",
+        "metbench",
+        "run",
+        "--backend",
+        "api",
+        "--model",
+        "m",
+        "--base-url",
+        server.url,
+        "--api-key-env",
+        "LOOPBACK_KEY",
+        "--domains",
+        "shell",
+        "--limit",
+        "40",
+        "--actions",
+        "4",
+        "--workers",
+        "4",
+        "--retries",
+        "2",
+        "--output",
+        str(out),
+        *extra,
+    ]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+
+
+def _rows(out):
+    return [json.loads(x) for x in (out / "shell-text.jsonl").read_text().splitlines()]
+
+
+def test_api_run_scores_exactly_what_the_server_answered(server, tmp_path):
+    out = tmp_path / "api"
+    proc = _run(server, out)
+    assert proc.returncode == 0, proc.stderr
+    rows = _rows(out)
+    assert len(rows) == 40
+    from data_gen.prompts import task_messages
+
+    # every row holds the server's answer to exactly that prompt
+    selection = json.loads((out / "shell-selection.json").read_text())["examples"]
+    assert [r["example_id"] for r in rows] == [e["example_id"] for e in selection]
+    correct = 0
+    for row in rows:
+        assert row["response"] in server.answers.values()
+        correct += row["response"].endswith(f": {row['target']}")
+    summary = json.loads((out / "summary.json").read_text())["shell/text@4"]
+    assert summary["accuracy"] == correct / 40 and summary["errors"] == 0
+    for path in out.iterdir():
+        assert KEY not in path.read_text()
+    assert task_messages  # prompts come from the shared prompt builder
+
+
+@pytest.mark.parametrize("server", ["flaky"], indirect=True)
+def test_retries_and_garbage_become_error_rows_then_resume_fixes_them(server, tmp_path):
+    out = tmp_path / "flaky"
+    proc = _run(server, out)
+    rows = _rows(out)
+    errors = [r for r in rows if r.get("error")]
+    assert proc.returncode == 1 and errors  # garbage replies are errors, not wrong answers
+    assert all(r["error_detail"] == "malformed response from server" for r in errors)
+    retried = [t for t, n in server.seen.items() if n > 1]
+    assert retried  # 500s were retried and then answered
+    summary = json.loads((out / "summary.json").read_text())["shell/text@4"]
+    assert summary["errors"] == len(errors) and summary["count"] == 40 - len(errors)
+    server.mode = "ok"
+    assert _run(server, out, ["--resume"]).returncode == 0
+    rows = _rows(out)
+    assert len(rows) == 40 and not any(r.get("error") for r in rows)
+
+
+@pytest.mark.parametrize("server", ["unauthorised"], indirect=True)
+def test_unauthorised_stops_the_run_with_aborted_rows(server, tmp_path):
+    out = tmp_path / "denied"
+    proc = _run(server, out)
+    assert proc.returncode == 1
+    rows = _rows(out)
+    assert len(rows) == 40 and all(r.get("error") in ("APIError", "Aborted") for r in rows)
+    assert any(r["status_code"] == 401 for r in rows)
+    assert sum(server.seen.values()) < 40  # the rest were never sent
+
+
+def test_missing_key_and_bad_url_are_config_errors(monkeypatch):
+    from data_gen.config import ConfigError
+
+    monkeypatch.delenv("NO_SUCH_KEY", raising=False)
+    with pytest.raises(ConfigError, match="NO_SUCH_KEY"):
+        APIBackend("m", base_url="http://127.0.0.1:1/v1", api_key_env="NO_SUCH_KEY")
+    monkeypatch.setenv("K", "x")
+    with pytest.raises(ConfigError, match="credentials"):
+        APIBackend("m", base_url="http://user:pw@127.0.0.1/v1", api_key_env="K")
+
+
+def test_image_prompts_send_base64_png_parts(server, tmp_path):
+    import base64
+
+    out = tmp_path / "img"
+    proc = _run(server, out, ["--modalities", "image", "text", "--limit", "6"])
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary) == {"shell/image@4", "shell/text@4"}
+    assert server.images == 6 * 4  # one image per action
+    urls = [t for t in server.seen if "data:image/png;base64," in t]
+    assert urls
+    png = base64.b64decode(urls[0].split("data:image/png;base64,")[1].split("The shells")[0])
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,106 @@
+from __future__ import annotations
+
+import ast
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from evals.catbench_run import catbench_prompt
+from rewards.catbench import score_responses
+
+
+def test_a_plus_e_prompts_match_every_dumped_model_input(catbench_dir):
+    checked = 0
+    for path in sorted((catbench_dir / "reference_answers").glob("*/*.csv")):
+        with open(path, newline="", encoding="utf-8") as handle:
+            for row in csv.DictReader(handle):
+                question = {
+                    "title": row["title"],
+                    "steps": ast.literal_eval(row["steps"]),
+                    "binary_question": row["binary_question"],
+                }
+                nl = row.get("prompt_key", "basic_binary_explain").endswith("_nl") or (
+                    "gemini" in path.parent.name
+                )
+                assert catbench_prompt(question, "A+E", nl) == row["model_input"], path
+                checked += 1
+    assert checked > 4000
+
+
+@pytest.mark.parametrize("setting", ["A", "E+A"])
+def test_other_settings_keep_the_layout(setting):
+    q = {
+        "title": "toast",
+        "steps": ["Cut bread.", "Toast it."],
+        "binary_question": "Must Step 2 happen after Step 1?",
+    }
+    text = catbench_prompt(q, setting)
+    assert text.startswith("Given a goal, a procedure")
+    assert "\n\nGoal: toast\n\nProcedure:\n1. Cut bread.\n2. Toast it.\n\n\n" in text
+    assert q["binary_question"] in text
+
+
+def test_run_on_all_2840_questions_completes_and_scores(catbench_dir, tiny_model, tmp_path):
+    out = tmp_path / "cat"
+    questions = catbench_dir / "catbench_test_real_2840.jsonl"
+    cmd = [
+        sys.executable,
+        "-m",
+        "evals",
+        "catbench",
+        "run",
+        "--model",
+        str(tiny_model),
+        "--questions",
+        str(questions),
+        "--setting",
+        "A",
+        "--max-tokens",
+        "4",
+        "--batch-size",
+        "32",
+        "--output",
+        str(out),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [json.loads(x) for x in (out / "catbench-A.jsonl").read_text().splitlines()]
+    assert len(rows) == 2840 and len({r["example_id"] for r in rows}) == 2840
+    assert all("response" in r and r["model_input"].startswith("Given a goal") for r in rows)
+    summary = json.loads((out / "summary.json").read_text())["catbench/A"]
+    assert summary["n"] == 2840 and summary["status"] == "complete"
+    assert summary["tc_pairs"] == 1420
+    rescored = json.loads(
+        subprocess.run(
+            [sys.executable, "-m", "evals", "catbench", "score", str(out / "catbench-A.jsonl")],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+    )
+    assert rescored == score_responses(rows, "A")
+    assert {k: summary[k] for k in rescored} == rescored
+
+
+def test_unreadable_question_file_is_one_line_error(tmp_path, tiny_model):
+    bad = tmp_path / "q.jsonl"
+    bad.write_text('{"title": "x"}\n')
+    cmd = [
+        sys.executable,
+        "-m",
+        "evals",
+        "catbench",
+        "run",
+        "--model",
+        str(tiny_model),
+        "--questions",
+        str(bad),
+        "--output",
+        str(tmp_path / "o"),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "lacks" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr

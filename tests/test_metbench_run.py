@@ -1,0 +1,245 @@
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from data_gen.records import read_records
+from evals.cli import main
+from rewards.metbench import summarize
+
+
+def evals(*argv: str, check: bool = True, env: dict | None = None) -> subprocess.CompletedProcess:
+    proc = subprocess.run(
+        [sys.executable, "-m", "evals", *argv], capture_output=True, text=True, timeout=600, env=env
+    )
+    if check:
+        assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc
+
+
+def _run_args(model, out, *extra):
+    return [
+        "metbench",
+        "run",
+        "--model",
+        str(model),
+        "--domains",
+        "shell",
+        "chess",
+        "--limit",
+        "12",
+        "--actions",
+        "3",
+        "--prompt",
+        "training",
+        "--max-tokens",
+        "24",
+        "--batch-size",
+        "4",
+        "--output",
+        str(out),
+        *extra,
+    ]
+
+
+def test_run_writes_official_files_and_summary_equals_rescoring(tiny_model, tmp_path):
+    out = tmp_path / "run"
+    evals(*_run_args(tiny_model, out))
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [
+        "chess-selection.json",
+        "chess-text.jsonl",
+        "config.json",
+        "shell-selection.json",
+        "shell-text.jsonl",
+        "summary.json",
+    ]
+    summary = json.loads((out / "summary.json").read_text())
+    for domain in ("shell", "chess"):
+        rows = [
+            json.loads(line) for line in (out / f"{domain}-text.jsonl").read_text().splitlines()
+        ]
+        assert len(rows) == 12 and len({r["example_id"] for r in rows}) == 12
+        for field in (
+            "domain",
+            "modality",
+            "prompt",
+            "example_id",
+            "source_row",
+            "fingerprint",
+            "target",
+            "initial_state",
+            "response",
+            "finish_reason",
+            "usage",
+        ):
+            assert field in rows[0], field
+        rescored = json.loads(evals("metbench", "score", str(out / f"{domain}-text.jsonl")).stdout)
+        entry = summary[f"{domain}/text@3"]
+        assert {k: v for k, v in entry.items() if k not in ("expected", "status")} == rescored
+        assert entry["status"] == "complete" and entry["expected"] == 12
+        manifest = json.loads((out / f"{domain}-selection.json").read_text())
+        assert manifest["actions"] == 3 and manifest["split"] == "test"
+        assert [e["example_id"] for e in manifest["examples"]] == [r["example_id"] for r in rows]
+    config = json.loads((out / "config.json").read_text())
+    assert config["model"] == str(tiny_model) and "code_sha256" in config
+    assert not (out / ".running").exists()
+
+
+def test_sweep_over_action_counts(tiny_model, tmp_path):
+    out = tmp_path / "sweep"
+    evals(
+        "metbench",
+        "run",
+        "--model",
+        str(tiny_model),
+        "--domains",
+        "shell",
+        "--limit",
+        "5",
+        "--actions",
+        "2",
+        "4",
+        "--prompt",
+        "training",
+        "--max-tokens",
+        "8",
+        "--output",
+        str(out),
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    assert sorted(summary) == ["shell/text@2", "shell/text@4"]
+    assert (out / "shell-text@2.jsonl").exists() and (out / "shell-selection@4.json").exists()
+
+
+def test_killed_run_resumes_with_exactly_one_row_per_example(tiny_model, tmp_path):
+    out = tmp_path / "killed"
+    args = [
+        "metbench",
+        "run",
+        "--model",
+        str(tiny_model),
+        "--domains",
+        "shell",
+        "--limit",
+        "60",
+        "--actions",
+        "3",
+        "--prompt",
+        "training",
+        "--max-tokens",
+        "64",
+        "--batch-size",
+        "1",
+        "--no-stop-at-answer",
+        "--output",
+        str(out),
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "evals", *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    rows_file = out / "shell-text.jsonl"
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        if rows_file.exists() and rows_file.read_text().count("\n") >= 8:
+            break
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = rows_file.read_text().splitlines()
+    assert 8 <= len(before) < 60
+    # a failed row to retry, and a write cut short by the kill
+    failed = json.loads(before[0]) | {"error": "Timeout"}
+    failed.pop("response")
+    with open(rows_file, "a") as handle:
+        handle.write(json.dumps(failed) + "\n" + '{"domain": "shell", "exampl')
+    assert (out / ".running").exists()  # left behind by the killed process
+    evals(*args, "--resume")
+    rows = [json.loads(line) for line in rows_file.read_text().splitlines()]
+    ids = [r["example_id"] for r in rows]
+    assert len(ids) == 60 == len(set(ids))
+    assert not any(r.get("error") for r in rows)
+    selection = json.loads((out / "shell-selection.json").read_text())
+    assert sorted(ids) == sorted(e["example_id"] for e in selection["examples"])
+    summary = json.loads((out / "summary.json").read_text())["shell/text@3"]
+    assert summary["count"] == 60 and summary["status"] == "complete"
+    assert summary == summarize(rows) | {"expected": 60, "status": "complete"}
+
+
+@pytest.mark.parametrize(
+    "setup,argv_extra,message",
+    [
+        ("run", [], "already holds a run"),
+        ("run", ["--resume", "--limit", "7"], "changed configuration (limit)"),
+        (None, ["--resume"], "no run to resume"),
+    ],
+)
+def test_resume_rules(tiny_model, tmp_path, setup, argv_extra, message):
+    out = tmp_path / "r"
+    base = _run_args(tiny_model, out)[:-2]
+    base = [a for a in base]
+    if setup:
+        evals(*base, "--output", str(out))
+    argv = list(base)
+    if "--limit" in argv_extra:
+        i = argv.index("--limit")
+        argv[i + 1] = "7"
+        argv_extra = [a for a in argv_extra if a not in ("--limit", "7")]
+    proc = evals(*argv, *argv_extra, "--output", str(out), check=False)
+    assert proc.returncode == 2
+    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_bad_model_and_bad_options_are_one_line_errors(tmp_path, capsys):
+    for argv, message in [
+        (["--model", str(tmp_path / "nope")], "cannot load model"),
+        (["--model", "x", "--actions", "0"], "--actions must lie"),
+        (["--model", "x", "--data", "dice=a"], "--data takes"),
+        (["--model", "x", "--modalities", "image"], "hf backend runs text models"),
+    ]:
+        code = main(
+            ["metbench", "run", "--domains", "shell", "--output", str(tmp_path / "o"), *argv]
+        )
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_local_official_files_load_through_data_option(tiny_model, tmp_path):
+    from data_gen.records import write_records
+    from data_gen.shell_game import ShellConfig, generate
+
+    path = tmp_path / "shell-full-test.parquet"
+    write_records(generate(ShellConfig(), "test", 9, 30), path)
+    out = tmp_path / "local"
+    evals(
+        "metbench",
+        "run",
+        "--model",
+        str(tiny_model),
+        "--domains",
+        "shell",
+        "--limit",
+        "6",
+        "--actions",
+        "5",
+        "--prompt",
+        "training",
+        "--max-tokens",
+        "8",
+        "--data",
+        f"shell={path}",
+        "--output",
+        str(out),
+    )
+    manifest = json.loads((out / "shell-selection.json").read_text())
+    assert manifest["dataset"] == str(path)
+    first = next(read_records(path))
+    rows = [json.loads(x) for x in (out / "shell-text.jsonl").read_text().splitlines()]
+    assert rows[0]["example_id"] == first["example_id"]
+    assert rows[0]["target"] == first["states"][5]

@@ -1,0 +1,66 @@
+from __future__ import annotations
+
+import json
+
+from PIL import Image
+
+from evals.report import collect, write_report
+
+
+def _summary(acc: float, lo: float, hi: float) -> dict:
+    return {"count": 10, "accuracy": acc, "accuracy_ci_lower": lo, "accuracy_ci_upper": hi}
+
+
+def _cat(f1: float) -> dict:
+    prf = {"precision": f1, "recall": f1, "f1": f1}
+    return {
+        "dep": prf,
+        "nondep": prf,
+        "macro_f1": f1,
+        "tc": 50.0,
+        "unparsed": 0.0,
+        "yes_rate": 0.5,
+        "n": 2840,
+    }
+
+
+def test_training_run_folder_reports_checkpoints_in_order(tmp_path):
+    run = tmp_path / "run"
+    for name, acc in [
+        ("checkpoint-20", 0.9),
+        ("base", 0.3),
+        ("checkpoint-5", 0.6),
+        ("warm-start", 0.5),
+        ("final", 0.95),
+    ]:
+        d = run / "evals" / name
+        d.mkdir(parents=True)
+        summaries = {f"shell/text@{n}": _summary(acc / n * 2, 0.1, 0.99) for n in (2, 4, 8)}
+        summaries["catbench/A"] = _cat(acc / 2)
+        (d / "summary.json").write_text(json.dumps(summaries))
+    assert [label for label, _ in collect([run])] == [
+        "base",
+        "warm-start",
+        "checkpoint-5",
+        "checkpoint-20",
+        "final",
+    ]
+    path = write_report([str(run)])
+    text = path.read_text()
+    assert "| checkpoint-20 |" in text and "0.450 [0.100, 0.990]" in text
+    assert "CaT-Bench" in text and "| base | A |" in text
+    for png in ("metbench_accuracy.png", "accuracy_vs_actions.png", "catbench.png"):
+        assert f"({png})" in text
+        with Image.open(run / png) as img:
+            assert img.size[0] > 300
+
+
+def test_several_benchmark_runs_side_by_side(tmp_path):
+    for name in ("a", "b"):
+        d = tmp_path / name
+        d.mkdir()
+        (d / "summary.json").write_text(json.dumps({"chess/text@10": _summary(0.5, 0.4, 0.6)}))
+    path = write_report([str(tmp_path / "a"), str(tmp_path / "b")], str(tmp_path / "out"))
+    text = path.read_text()
+    assert "| a |" in text and "| b |" in text and "Chess extras" in text
+    assert not (tmp_path / "out" / "accuracy_vs_actions.png").exists()  # one action count
