@@ -18,8 +18,7 @@ $(BIN)/.installed: pyproject.toml
 install: $(BIN)/.installed
 
 quickstart: install
-	$(BIN)/python -m data_gen shell --split train --n 2000 --seed 0 --out runs/quickstart/data/shell-train.jsonl
-	$(BIN)/python -m data_gen chess --split train --n 200 --seed 0 --images 10 --out runs/quickstart/data/chess-train.jsonl
+	$(BIN)/accelerate launch --config_file configs/accelerate/cpu-1.yaml -m train --config configs/quickstart.yaml
 
 test: install
 	$(BIN)/python -m pytest

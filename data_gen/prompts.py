@@ -140,6 +140,10 @@ def task_messages(example: dict, domain: str, modality: str, style: str) -> str 
 
 
 def training_prompt(example: dict) -> str:
-    """Compact prompt for small models trained from scratch: one action per line."""
-    lines = [f"{example['domain']} start {example['initial_state']}", *example["actions"], "?"]
-    return "\n".join(lines) + "\n"
+    """Compact prompt for small models trained from scratch: numbered actions, one per line.
+
+    The numbers make every line unique, so a model writing a step-by-step trace can find
+    action k by its number instead of counting lines among many identical ones."""
+    lines = [f"{example['domain']} start {example['initial_state']}"]
+    lines += [f"{k}. {action}" for k, action in enumerate(example["actions"], start=1)]
+    return "\n".join([*lines, "?"]) + "\n"

@@ -145,6 +145,20 @@ class HFBackend:
             self.tokenizer.pad_token = self.tokenizer.eos_token
         self.limit = getattr(self.model.config, "max_position_embeddings", None)
 
+    @classmethod
+    def from_model(
+        cls, model: Any, tokenizer: Any, max_tokens: int = 512, batch_size: int = 16
+    ) -> HFBackend:
+        """Wrap a model already in memory (e.g. one being trained) without loading anything."""
+        backend = cls.__new__(cls)
+        backend.model, backend.tokenizer = model, tokenizer
+        backend.max_tokens, backend.batch_size = max_tokens, batch_size
+        backend.temperature, backend.stop_at_answer, backend.seed = 0.0, True, 0
+        backend.device = str(next(model.parameters()).device)
+        backend.limit = getattr(model.config, "max_position_embeddings", None)
+        tokenizer.padding_side = "left"
+        return backend
+
     def prompt_text(self, prompt: Prompt) -> str:
         """Chat-templated text when the tokenizer has a template, else the raw text."""
         if isinstance(prompt, str) or not getattr(self.tokenizer, "chat_template", None):

@@ -1,7 +1,8 @@
 """Step-by-step state traces: the format a model writes, and how each step is checked.
 
 Chess: one `BOARD_AFTER_MOVE_k: <placement FEN>` line per move (the MET-Bench fen-trace style).
-Shell: one `a swap b > p` line per swap, p being the ball's shell after it.
+Shell: one `k. p a swap b > q` line per swap: before swap k the ball is under shell p, after it
+under q. Restating p puts everything a step needs within a few tokens.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import re
 from collections.abc import Sequence
 
 _CHESS_STEP = re.compile(r"BOARD_AFTER_MOVE_(\d{1,4})\s*:\s*\[?\s*([^\s\]]+)")
-_SHELL_STEP = re.compile(r"(\d) swap (\d) > (\d)")
+_SHELL_STEP = re.compile(r"(\d{1,4})\. (\d) (\d) swap (\d) > (\d)")
 
 
 def format_trace(domain: str, actions: Sequence[str], states: Sequence, final: str) -> str:
@@ -20,7 +21,10 @@ def format_trace(domain: str, actions: Sequence[str], states: Sequence, final: s
             f"BOARD_AFTER_MOVE_{k}: {states[k].split()[0]}" for k in range(1, len(actions) + 1)
         ]
     elif domain == "shell":
-        lines = [f"{a} > {s}" for a, s in zip(actions, states[1:], strict=False)]
+        lines = [
+            f"{k}. {states[k - 1]} {actions[k - 1]} > {states[k]}"
+            for k in range(1, len(actions) + 1)
+        ]
     else:
         raise ValueError(f"no trace format for domain {domain!r}")
     return "\n".join([*lines, f"FINAL ANSWER: {final}"])
@@ -35,22 +39,26 @@ def trace_score(domain: str, text: str, actions: Sequence[str], states: Sequence
     if n == 0:
         return None
     if domain == "chess":
-        written: dict[int, str | None] = {}
+        written: dict[int, object] = {}
         for match in _CHESS_STEP.finditer(text):
             k = int(match.group(1))
             written[k] = None if k in written else match.group(2)
+        good = sum(1 for k in range(1, n + 1) if written.get(k) == states[k].split()[0])
+        return good / max(n, len(written))
+    if domain == "shell":
+        written = {}
+        for match in _SHELL_STEP.finditer(text):
+            k = int(match.group(1))
+            before, swap, after = (
+                match.group(2),
+                f"{match.group(3)} swap {match.group(4)}",
+                match.group(5),
+            )
+            written[k] = None if k in written else (int(before), swap, int(after))
         good = sum(
             1
             for k in range(1, n + 1)
-            if written.get(k) is not None and written[k] == states[k].split()[0]
+            if written.get(k) == (int(states[k - 1]), actions[k - 1], int(states[k]))
         )
         return good / max(n, len(written))
-    if domain == "shell":
-        steps = _SHELL_STEP.findall(text)
-        good = sum(
-            1
-            for k, (a, b, p) in enumerate(steps[:n])
-            if f"{a} swap {b}" == actions[k] and int(p) == int(states[k + 1])
-        )
-        return good / max(n, len(steps))
     return None

@@ -97,6 +97,6 @@ def test_training_prompt_lists_state_and_actions():
     text = training_prompt(example)
     assert text.splitlines() == [
         f"shell start {example['initial_state']}",
-        *example["actions"],
+        *[f"{k}. {a}" for k, a in enumerate(example["actions"], start=1)],
         "?",
     ]

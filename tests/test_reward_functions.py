@@ -84,6 +84,8 @@ def test_trace_reward_checks_each_intermediate_state():
         n = len(task["actions"])
         broken = list(lines)
         broken[1] = broken[1][:-1] + ("1" if broken[1][-1] != "1" else "2")  # step 2 wrong
+        swapped = list(lines)
+        swapped[0], swapped[1] = swapped[1], swapped[0]  # order on the page is irrelevant
         assert trace_score(task["domain"], oracle, task["actions"], task["states"]) == 1.0
         assert trace_score(task["domain"], "\n".join(broken), task["actions"], task["states"]) == (
             (n - 1) / n

@@ -77,7 +77,7 @@ fragments = st.sampled_from(
         '{"binary_answer": "',
         '"',
         "BOARD_AFTER_MOVE_1:",
-        "1 swap 2 > 2",
+        "1. 1 1 swap 2 > 2",
         "\u212a",
         "~",
         "/",
@@ -104,7 +104,7 @@ def test_rewards_on_empty_huge_and_nested_inputs():
         ("FINAL ANSWER: " + E4 + " ") * 12_000,
         "x" * 1_000_000,
         "\u212a/" * 500_000,
-        "1 swap 2 > 2\n" * 80_000,
+        "1. 1 1 swap 2 > 2\n" * 60_000,
     ]:
         start = time.perf_counter()
         _check_all(text)

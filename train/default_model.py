@@ -15,7 +15,7 @@ TOKENIZER_SAMPLES = 400  # records per domain in the tokenizer corpus
 @dataclass
 class TinyModelConfig:
     hidden_size: int = field(default=128, metadata={"help": "model width"})
-    layers: int = field(default=4, metadata={"help": "decoder layers"})
+    layers: int = field(default=2, metadata={"help": "decoder layers"})
     heads: int = field(default=4, metadata={"help": "attention heads"})
     intermediate_size: int = field(default=384, metadata={"help": "MLP width"})
     vocab_size: int = field(default=1024, metadata={"help": "BPE vocabulary size (at most)"})
@@ -69,7 +69,14 @@ def build_tokenizer(vocab_size: int):
     from transformers import PreTrainedTokenizerFast
 
     tok = Tokenizer(models.BPE())
-    tok.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
+    # Digits split out one by one, so "2" is the same token after a space or not: shell positions,
+    # swap labels, FEN digits and squares all read alike.
+    tok.pre_tokenizer = pre_tokenizers.Sequence(
+        [
+            pre_tokenizers.Digits(individual_digits=True),
+            pre_tokenizers.ByteLevel(add_prefix_space=False),
+        ]
+    )
     tok.decoder = decoders.ByteLevel()
     trainer = trainers.BpeTrainer(
         vocab_size=vocab_size,

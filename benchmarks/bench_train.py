@@ -1,0 +1,198 @@
+"""Training-step overhead of TRL against plain PyTorch, on the same model and batch.
+
+1. SFT: TRL SFTTrainer steps vs a plain loop (forward, backward, AdamW) over the same
+   tokenised prompt+trace batches.
+2. GRPO: TRL GRPOTrainer steps (LoRA) vs plain `generate` of the same number of completions
+   plus one forward/backward/AdamW over them, on the same LoRA model.
+Each pair runs side by side in one process; the ratios are what to read (target: each <= 2x).
+Run: python benchmarks/bench_train.py [--steps 20] [--batch 32]
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--batch", type=int, default=32, help="SFT sequences / GRPO completions")
+    parser.add_argument("--generations", type=int, default=8)
+    parser.add_argument("--actions", type=int, default=10)
+    args = parser.parse_args()
+
+    from datasets import Dataset
+    from peft import LoraConfig, get_peft_model
+    from transformers import AutoModelForCausalLM, AutoTokenizer, TrainerCallback
+    from trl import GRPOConfig, GRPOTrainer, SFTConfig, SFTTrainer
+
+    from data_gen.prompts import training_prompt
+    from data_gen.shell_game import ShellConfig, generate
+    from data_gen.tasks import cut
+    from rewards.functions import REWARD_FUNCS
+    from rewards.trace import format_trace
+    from train.default_model import build_default_model
+
+    tmp = Path(tempfile.mkdtemp())
+    model_dir = str(build_default_model(tmp / "model"))
+    tok = AutoTokenizer.from_pretrained(model_dir)
+    tasks = [
+        cut("shell", r, args.actions)
+        for r in generate(ShellConfig(actions=args.actions), "train", 0, 4096)
+    ]
+    rows = [
+        {
+            "prompt": training_prompt(t),
+            "completion": format_trace("shell", t["actions"], t["states"], t["target"]),
+        }
+        for t in tasks
+    ]
+
+    class Timer(TrainerCallback):
+        def __init__(self):
+            self.times = []
+
+        def on_step_begin(self, *a, **k):
+            self.start = time.perf_counter()
+
+        def on_step_end(self, *a, **k):
+            self.times.append(time.perf_counter() - self.start)
+
+    def median(xs):
+        xs = sorted(xs[2:]) or sorted(xs)  # drop warm-up steps
+        return xs[len(xs) // 2]
+
+    common = dict(
+        use_cpu=not torch.cuda.is_available(),
+        bf16=False,
+        report_to=[],
+        logging_steps=1000,
+        save_strategy="no",
+        disable_tqdm=True,
+        gradient_checkpointing=False,
+        dataloader_num_workers=0,
+    )
+    # --- SFT -----------------------------------------------------------------------------------
+    timer = Timer()
+    sft = SFTTrainer(
+        model=model_dir,
+        processing_class=tok,
+        train_dataset=Dataset.from_list(rows),
+        args=SFTConfig(
+            output_dir=str(tmp / "sft"),
+            max_steps=args.steps,
+            per_device_train_batch_size=args.batch,
+            learning_rate=1e-3,
+            max_length=None,
+            **common,
+        ),
+        callbacks=[timer],
+    )
+    sft.train()
+    trl_sft = median(timer.times)
+
+    model = AutoModelForCausalLM.from_pretrained(model_dir)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    rng = random.Random(0)
+    plain = []
+    for _ in range(args.steps):
+        batch = rng.sample(rows, args.batch)
+        prompt_ids = [tok(r["prompt"])["input_ids"] for r in batch]
+        full = [
+            p + tok(r["completion"])["input_ids"] + [tok.eos_token_id]
+            for p, r in zip(prompt_ids, batch, strict=True)
+        ]
+        width = max(map(len, full))
+        ids = torch.tensor([f + [tok.pad_token_id] * (width - len(f)) for f in full])
+        labels = torch.tensor(
+            [
+                [-100] * len(p) + f[len(p) :] + [-100] * (width - len(f))
+                for p, f in zip(prompt_ids, full, strict=True)
+            ]
+        )
+        start = time.perf_counter()
+        model(input_ids=ids, labels=labels).loss.backward()
+        opt.step()
+        opt.zero_grad()
+        plain.append(time.perf_counter() - start)
+    plain_sft = median(plain)
+
+    # --- GRPO ----------------------------------------------------------------------------------
+    prompts = [
+        {
+            "prompt": training_prompt(t),
+            "domain": "shell",
+            "target": str(t["target"]),
+            "actions": t["actions"],
+            "states": t["states"],
+        }
+        for t in tasks
+    ]
+    lora = LoraConfig(r=16, lora_alpha=32, target_modules="all-linear", task_type="CAUSAL_LM")
+    timer = Timer()
+    grpo = GRPOTrainer(
+        model=model_dir,
+        processing_class=tok,
+        peft_config=lora,
+        reward_funcs=[REWARD_FUNCS["correctness"], REWARD_FUNCS["trace"]],
+        train_dataset=Dataset.from_list(prompts),
+        args=GRPOConfig(
+            output_dir=str(tmp / "grpo"),
+            max_steps=args.steps,
+            per_device_train_batch_size=args.batch,
+            num_generations=args.generations,
+            max_completion_length=150,
+            learning_rate=3e-4,
+            **common,
+        ),
+        callbacks=[timer],
+    )
+    grpo.train()
+    trl_grpo = median(timer.times)
+
+    policy = get_peft_model(AutoModelForCausalLM.from_pretrained(model_dir), lora)
+    opt = torch.optim.AdamW([p for p in policy.parameters() if p.requires_grad], lr=3e-4)
+    tok.padding_side = "left"
+    plain = []
+    for _ in range(args.steps):
+        group = rng.sample(prompts, args.batch // args.generations)
+        texts = [p["prompt"] for p in group for _ in range(args.generations)]
+        enc = tok(texts, return_tensors="pt", padding=True)
+        start = time.perf_counter()
+        with torch.no_grad():
+            out = policy.generate(
+                **enc, do_sample=True, max_new_tokens=150, pad_token_id=tok.pad_token_id
+            )
+        mask = (out != tok.pad_token_id).long()
+        logits = policy(input_ids=out, attention_mask=mask).logits[:, :-1]
+        logp = torch.log_softmax(logits, -1).gather(-1, out[:, 1:, None]).squeeze(-1)
+        advantage = torch.randn(out.shape[0], 1)  # any per-completion weights: same cost
+        loss = -(advantage * logp * mask[:, 1:]).sum() / mask.sum()
+        loss.backward()
+        opt.step()
+        opt.zero_grad()
+        plain.append(time.perf_counter() - start)
+    plain_grpo = median(plain)
+
+    print(
+        f"model: embedded default ({sum(p.numel() for p in model.parameters()):,} parameters),"
+        f" {torch.get_num_threads()} threads, median of {args.steps} steps"
+    )
+    print(
+        f"SFT  step: TRL {trl_sft:.3f} s   plain loop {plain_sft:.3f} s   "
+        f"ratio {trl_sft / plain_sft:.2f}x  (target <= 2x)"
+    )
+    print(
+        f"GRPO step: TRL {trl_grpo:.3f} s   generate+fwd/bwd {plain_grpo:.3f} s   "
+        f"ratio {trl_grpo / plain_grpo:.2f}x  (target <= 2x)"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,95 @@
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from data_gen.config import ConfigError
+from train.config import TrainConfig, load_config
+from train.main import main
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "configs").glob("*.yaml")))
+def test_shipped_configs_load(path):
+    assert isinstance(load_config(path), TrainConfig)
+
+
+BAD = [
+    ("surprise: 1\n", "unknown key 'surprise'"),
+    ("grpo: {stepz: 3}\n", "unknown key 'stepz'"),
+    ("grpo: {steps: ten}\n", "grpo.steps must be an integer"),
+    ("rewards: [{name: accuracy}]\n", "unknown reward 'accuracy'"),
+    ("rewards: [{name: correctness, weight: 0}]\n", "every weight is 0"),
+    (
+        "grpo: {per_device_batch_size: 6, num_generations: 4}\n",
+        "not divisible by num_generations 4",
+    ),
+    ("grpo: {num_generations: 1}\n", "num_generations must be"),
+    ("curriculum: {levels: ['1..200']}\n", "action counts must lie"),
+    ("curriculum: {raise_above: 0.2, lower_below: 0.5}\n", "lower_below < raise_above"),
+    ("data: {tasks: [{domain: poker}]}\n", "unknown domain 'poker'"),
+    ("data: {tasks: [{domain: shell, options: {n_shells: 12}}]}\n", "n_shells"),
+    ("eval: {actions: [0]}\n", "eval.actions"),
+    ("lora: {target_modules: 7}\n", "lora.target_modules"),
+    ("grpo: [1, 2\n", "not valid YAML"),
+    ("- just\n- a list\n", "must be a mapping"),
+]
+
+
+@pytest.mark.parametrize("text,message", BAD)
+def test_bad_configs_fail_with_one_line(tmp_path, capsys, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert main(["--config", str(path), "--output-dir", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_config_file(tmp_path, capsys):
+    assert main(["--config", str(tmp_path / "nope.yaml")]) == 2
+    assert "config file not found" in capsys.readouterr().err
+
+
+def test_missing_model_and_absent_lora_targets_fail_before_training(tmp_path, tiny_model):
+    cases = [
+        (f"model: {{name: {tmp_path / 'no-such-model'}}}\n", "not found"),
+        (
+            f"model: {{name: {tiny_model}}}\nlora: {{target_modules: [q_proj, c_attn]}}\n",
+            "lora.target_modules ['c_attn'] not in the model",
+        ),
+    ]
+    for text, message in cases:
+        path = tmp_path / "c.yaml"
+        path.write_text(text)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "train",
+                "--config",
+                str(path),
+                "--output-dir",
+                str(tmp_path / "out"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert proc.returncode == 2, proc.stderr
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], proc.stderr
+        assert not (tmp_path / "out" / "checkpoint-1").exists()
+
+
+def test_generation_batch_counts_every_process(monkeypatch):
+    monkeypatch.setenv("WORLD_SIZE", "2")
+    from data_gen.config import from_dict
+
+    with pytest.raises(ConfigError, match="x 2 process"):
+        from_dict(TrainConfig, {"grpo": {"per_device_batch_size": 3, "num_generations": 4}})
+    from_dict(TrainConfig, {"grpo": {"per_device_batch_size": 2, "num_generations": 4}})

@@ -1,0 +1,160 @@
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from train import stages
+from train.config import load_config
+from train.data import TaskPool, held_out_fingerprints
+
+ROOT = Path(__file__).resolve().parent.parent
+SMOKE = ROOT / "configs" / "smoke.yaml"
+
+
+def _summary(out: Path, name: str) -> dict:
+    return json.loads((out / "evals" / name / "summary.json").read_text())
+
+
+def test_grpo_steps_change_lora_weights_and_not_the_base(tmp_path, tiny_model):
+    cfg = load_config(SMOKE)
+    cfg.output_dir = str(tmp_path)
+    cfg.warm_start.steps = 200  # enough to write the answer format, so rewards differ
+    cfg.warm_start.actions = "1..2"
+    cfg.grpo.actions = "1..2"
+    cfg.curriculum.enabled = False
+    cfg.grpo.steps = 3
+    cfg.grpo.save_steps = 1000  # no checkpoint, no eval hook: this test is about the update
+    pool = TaskPool(cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval))
+    policy = stages.warm_start(cfg, str(tiny_model), pool, tmp_path, resume=False)
+    trainer = stages.build_grpo_trainer(cfg, policy, pool, tmp_path, "cpu", None)
+    before = {n: p.detach().clone() for n, p in trainer.model.named_parameters()}
+    trainer.train()
+    after = dict(trainer.model.named_parameters())
+    lora = [n for n in before if "lora_" in n]
+    base = [n for n in before if "lora_" not in n]
+    assert lora and base
+    assert any(not torch.equal(before[n], after[n]) for n in lora)
+    assert all(torch.equal(before[n], after[n]) for n in base)
+    assert all(not after[n].requires_grad for n in base)
+
+
+def _train(out: Path, *extra: str, env=None) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "train", "--config", str(SMOKE), "--output-dir", str(out), *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
+
+
+def test_pipeline_evaluates_base_warm_start_every_checkpoint_and_final(tmp_path):
+    out = tmp_path / "run"
+    proc = _train(out)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for name in ("base", "warm-start", "checkpoint-2", "checkpoint-4", "final"):
+        summary = _summary(out, name)
+        assert list(summary) == ["shell/text@3"], name
+        assert summary["shell/text@3"]["count"] == 20
+        assert summary["shell/text@3"]["accuracy_ci_method"] == "wilson"
+    for step in (2, 4):
+        ckpt = out / f"checkpoint-{step}"
+        assert (ckpt / "adapter_model.safetensors").exists()
+        assert json.loads((ckpt / "curriculum.json").read_text())["level"] in (0, 1)
+    state = json.loads((out / "final" / "trainer_state.json").read_text())
+    logged = [h for h in state["log_history"] if "eval/shell/text@3/accuracy" in h]
+    assert [h["step"] for h in logged] == [2, 4]
+    assert list((out / "completions").glob("completions_*.parquet"))
+    assert list(out.glob("runs/*/events.out.tfevents.*"))  # TensorBoard logs
+    report = (out / "report.md").read_text()
+    for name in ("base", "warm-start", "checkpoint-2", "checkpoint-4", "final"):
+        assert f"| {name} |" in report
+    assert (out / "final" / "adapter_model.safetensors").exists()
+    # held-out: no training prompt is a test example
+    test_ids = {
+        json.loads(x)["fingerprint"]
+        for x in (out / "evals" / "base" / "shell-text.jsonl").read_text().splitlines()
+    }
+    assert len(test_ids) == 20
+    again = _train(out)
+    assert again.returncode == 2 and "already holds a run" in again.stderr
+
+
+def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [
+        sys.executable,
+        "-m",
+        "train",
+        "--config",
+        str(SMOKE),
+        "--output-dir",
+        str(out),
+        "--max-steps",
+        "10",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    marker = out / "evals" / "checkpoint-2" / "summary.json"
+    deadline = time.time() + 600
+    while time.time() < deadline and not marker.exists() and proc.poll() is None:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert marker.exists()
+    done_before = {p.name for p in (out / "evals").iterdir() if (p / "summary.json").exists()}
+    stamps = {n: (out / "evals" / n / "summary.json").stat().st_mtime_ns for n in done_before}
+    warm = (out / "warm-start" / ".complete").stat().st_mtime_ns
+    resumed = _train(out, "--max-steps", "10", "--resume")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    # finished work is not redone
+    assert (out / "warm-start" / ".complete").stat().st_mtime_ns == warm
+    for name, stamp in stamps.items():
+        if name != "final":
+            assert (out / "evals" / name / "summary.json").stat().st_mtime_ns == stamp, name
+    for step in (2, 4, 6, 8, 10):
+        assert _summary(out, f"checkpoint-{step}")["shell/text@3"]["status"] == "complete"
+        rows = (out / "evals" / f"checkpoint-{step}" / "shell-text.jsonl").read_text()
+        assert rows.count("\n") == 20  # one row per example, never duplicated
+    state = json.loads((out / "checkpoint-10" / "trainer_state.json").read_text())
+    steps = [h["step"] for h in state["log_history"] if "rewards/correctness/mean" in h]
+    assert steps == sorted(set(steps)) and steps[-1] == 10
+    resumed_again = _train(out, "--max-steps", "10", "--resume", "--output-dir", str(out))
+    assert resumed_again.returncode == 0
+
+
+def test_resume_refuses_a_changed_config(tmp_path):
+    out = tmp_path / "r"
+    (out).mkdir()
+    (out / "config.json").write_text(json.dumps({"output_dir": "elsewhere"}))
+    proc = _train(out, "--resume")
+    assert proc.returncode == 2 and "changed config" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.smoke
+def test_two_process_cpu_launch_writes_one_report(tmp_path):
+    out = tmp_path / "ddp"
+    cmd = [
+        sys.executable,
+        "-m",
+        "accelerate.commands.launch",
+        "--config_file",
+        str(ROOT / "configs" / "accelerate" / "cpu-2.yaml"),
+        "-m",
+        "train",
+        "--config",
+        str(SMOKE),
+        "--output-dir",
+        str(out),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.count("report: ") == 1
+    assert (out / "report.md").exists()
+    for name in ("base", "warm-start", "checkpoint-2", "checkpoint-4", "final"):
+        assert _summary(out, name)["shell/text@3"]["status"] == "complete"
+    state = json.loads((out / "checkpoint-4" / "trainer_state.json").read_text())
+    assert state["global_step"] == 4

@@ -1,0 +1,111 @@
+"""The eval hook: after every saved checkpoint, MET-Bench (and CaT-Bench when configured) on
+held-out test examples, written to `DIR/evals/<name>/` and logged into the trainer logs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+from transformers import TrainerCallback
+
+from evals import catbench_run, metbench_run
+from evals.backends import HFBackend
+from evals.report import write_report
+from evals.rundir import RunDir
+from train.config import TrainConfig
+
+
+def evaluate(
+    cfg: TrainConfig,
+    out_dir: Path,
+    name: str,
+    model: str,
+    adapter: str | None = None,
+    device: str = "auto",
+) -> dict:
+    """Evaluate one model (base, warm start, checkpoint or final adapter) into evals/<name>."""
+    e = cfg.eval
+    folder = out_dir / "evals" / name
+    resume = (folder / "config.json").exists()
+    job = SimpleNamespace(
+        domains=e.domains,
+        modalities=e.modalities,
+        actions=e.actions,
+        limit=e.limit,
+        limits=e.limits,
+        prompt=e.prompt,
+        data={},
+        hub=False,
+        seed=e.seed,
+        batch_size=e.batch_size,
+        resume=resume,
+        questions=e.catbench,
+        setting=e.catbench_setting,
+        nl=False,
+    )
+    backend: list[Any] = []
+
+    def make_backend(max_tokens: int = e.max_tokens) -> HFBackend:
+        if not backend:
+            backend.append(
+                HFBackend(
+                    model,
+                    adapter=adapter,
+                    max_tokens=max_tokens,
+                    batch_size=e.batch_size,
+                    device=device,
+                )
+            )
+        backend[0].max_tokens = max_tokens
+        return backend[0]
+
+    config = {"model": model, "adapter": adapter, "eval": e.__dict__}
+    with RunDir(folder) as rundir:
+        rundir.check_config(config, resume)
+        metbench_run.run(job, make_backend, rundir)
+        if e.catbench:
+            cat_job = SimpleNamespace(**{**job.__dict__, "limit": e.catbench_limit})
+            catbench_run.run(cat_job, lambda: make_backend(e.catbench_max_tokens), rundir)
+    return json.loads((folder / "summary.json").read_text())
+
+
+def flat_metrics(summary: dict) -> dict[str, float]:
+    out = {}
+    for key, s in summary.items():
+        if key.startswith("catbench/"):
+            out[f"eval/{key}/macro_f1"] = s["macro_f1"]
+            out[f"eval/{key}/tc"] = s["tc"]
+        else:
+            out[f"eval/{key}/accuracy"] = s["accuracy"]
+            if "changed_square_accuracy" in s:
+                out[f"eval/{key}/changed_square_accuracy"] = s["changed_square_accuracy"]
+    return out
+
+
+class EvalHook(TrainerCallback):
+    """On every save (main process only), evaluate base + that checkpoint's adapter."""
+
+    def __init__(self, cfg: TrainConfig, out_dir: Path, base_model: str, device: str) -> None:
+        self.cfg = cfg
+        self.out_dir = out_dir
+        self.base_model = base_model
+        self.device = device
+        self.trainer: Any = None
+
+    def on_save(self, args, state, control, **kwargs):
+        if not state.is_world_process_zero:
+            return
+        name = f"checkpoint-{state.global_step}"
+        summary = evaluate(
+            self.cfg,
+            self.out_dir,
+            name,
+            self.base_model,
+            str(Path(args.output_dir) / name),
+            self.device,
+        )
+        write_report([str(self.out_dir)])
+        if self.trainer is not None:
+            self.trainer.log(flat_metrics(summary))

@@ -1,0 +1,183 @@
+"""`accelerate launch -m train --config configs/quickstart.yaml`: the main job.
+
+parse config -> base model -> held-out selection -> base eval -> warm start (SFT) -> GRPO with
+LoRA, evaluating every checkpoint -> final adapter, eval and report. `--resume` continues a
+killed run from its last checkpoint (optimizer, curriculum and finished evals included).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+
+from data_gen.cli import OneLineParser
+from data_gen.config import ConfigError
+from data_gen.records import DataError
+from train.config import EMBEDDED, TrainConfig, load_config
+
+COMPLETE = ".complete"
+
+
+def _checkpoints(folder: Path) -> list[Path]:
+    found = [p for p in folder.glob("checkpoint-*") if p.name.split("-")[-1].isdigit()]
+    return sorted(found, key=lambda p: int(p.name.split("-")[-1]))
+
+
+def _eval_done(out: Path, name: str) -> bool:
+    path = out / "evals" / name / "summary.json"
+    if not path.exists():
+        return False
+    return all(s.get("status") == "complete" for s in json.loads(path.read_text()).values())
+
+
+def check_run_dir(out: Path, cfg: TrainConfig, resume: bool) -> None:
+    stored = out / "config.json"
+    current = asdict(cfg)
+    if stored.exists():
+        if not resume:
+            raise ConfigError(f"{out} already holds a run; use --resume or another --output-dir")
+        old = json.loads(stored.read_text())
+        ignore = ("grpo",)
+        changed = [
+            k
+            for k in current
+            if k not in ignore and old.get(k) != json.loads(json.dumps(current[k]))
+        ]
+        grpo_old = {k: v for k, v in old.get("grpo", {}).items() if k != "steps"}
+        grpo_new = {k: v for k, v in current["grpo"].items() if k != "steps"}
+        if grpo_old != json.loads(json.dumps(grpo_new)):
+            changed.append("grpo")
+        if changed:
+            raise ConfigError(
+                f"--resume with a changed config ({', '.join(changed)}); only "
+                "grpo.steps (--max-steps) may change"
+            )
+    elif resume:
+        raise ConfigError(f"no run to resume in {out}")
+
+
+def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
+    """The embedded default is built into DIR/base-model; any other name must resolve."""
+    from transformers import AutoConfig
+
+    if cfg.model.name == EMBEDDED:
+        path = out / "base-model"
+        if is_main and not (path / COMPLETE).exists():
+            from train.default_model import build_default_model
+
+            shutil.rmtree(path, ignore_errors=True)
+            build_default_model(path, cfg.model.embedded)
+            (path / COMPLETE).touch()
+        return str(path)
+    try:
+        AutoConfig.from_pretrained(cfg.model.name, revision=cfg.model.revision)
+    except (OSError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(f"model {cfg.model.name!r} not found: {first}") from None
+    return cfg.model.name
+
+
+def check_lora_targets(cfg: TrainConfig, model_path: str) -> None:
+    """LoRA target modules must exist in the model (checked on a meta-device copy)."""
+    if cfg.lora.target_modules == "all-linear":
+        return
+    import torch
+    from transformers import AutoConfig, AutoModelForCausalLM
+
+    with torch.device("meta"):
+        model = AutoModelForCausalLM.from_config(AutoConfig.from_pretrained(model_path))
+    linear = {n.split(".")[-1] for n, m in model.named_modules() if isinstance(m, torch.nn.Linear)}
+    missing = [t for t in cfg.lora.target_modules if t not in linear]
+    if missing:
+        raise ConfigError(
+            f"lora.target_modules {missing} not in the model (its linear layers: "
+            f"{', '.join(sorted(linear))})"
+        )
+
+
+def run(cfg: TrainConfig, resume: bool = False) -> int:
+    import torch
+    from accelerate import PartialState
+
+    from train import stages
+    from train.data import TaskPool, held_out_fingerprints
+    from train.hooks import evaluate
+
+    state = PartialState()
+    out = Path(cfg.output_dir)
+    check_run_dir(out, cfg, resume)
+    from rewards.functions import build_rewards
+
+    build_rewards(cfg.rewards)  # unknown names and all-zero weights fail here
+    base = prepare_base_model(cfg, out, state.is_main_process)
+    state.wait_for_everyone()
+    check_lora_targets(cfg, base)
+    if state.is_main_process:
+        out.mkdir(parents=True, exist_ok=True)
+        if not (out / "config.json").exists():
+            (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    chat = stages.has_chat_template(base)
+    pool = TaskPool(cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval), chat)
+
+    if cfg.eval.on_start and state.is_main_process and not _eval_done(out, "base"):
+        evaluate(cfg, out, "base", base, device=device)
+    state.wait_for_everyone()
+
+    policy = base
+    if cfg.warm_start.enabled:
+        policy = stages.warm_start(cfg, base, pool, out, resume)
+        if state.is_main_process and not _eval_done(out, "warm-start"):
+            evaluate(cfg, out, "warm-start", policy, device=device)
+        state.wait_for_everyone()
+
+    if state.is_main_process:  # evals a killed run did not finish
+        for ckpt in _checkpoints(out):
+            if (ckpt / "adapter_config.json").exists() and not _eval_done(out, ckpt.name):
+                evaluate(cfg, out, ckpt.name, policy, str(ckpt), device)
+    state.wait_for_everyone()
+
+    last_step = stages.grpo(cfg, policy, pool, out, resume, device, _checkpoints)
+    if state.is_main_process:
+        final = out / "final"
+        saved = out / f"checkpoint-{last_step}"
+        if _eval_done(out, saved.name):
+            shutil.rmtree(out / "evals" / "final", ignore_errors=True)
+            shutil.copytree(out / "evals" / saved.name, out / "evals" / "final")
+        elif not _eval_done(out, "final"):
+            evaluate(cfg, out, "final", policy, str(final), device)
+        from evals.report import write_report
+
+        print(f"report: {write_report([str(out)])}", flush=True)
+    state.wait_for_everyone()
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = OneLineParser(prog="python -m train", description=__doc__)
+    parser.add_argument("--config", required=True, help="a YAML file under configs/")
+    parser.add_argument("--output-dir", default=None, help="overrides output_dir")
+    parser.add_argument("--max-steps", type=int, default=None, help="overrides grpo.steps")
+    parser.add_argument("--resume", action="store_true", help="continue a killed run")
+    args = parser.parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+        if args.output_dir:
+            cfg.output_dir = args.output_dir
+        if args.max_steps is not None:
+            if args.max_steps < 1:
+                raise ConfigError("--max-steps must be positive")
+            cfg.grpo.steps = args.max_steps
+        return run(cfg, args.resume)
+    except (ConfigError, DataError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            "interrupted: rerun with --resume to continue from the last checkpoint", file=sys.stderr
+        )
+        return 130
