@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from tqdm import tqdm
 
 from data_gen.config import ConfigError, add_arguments, from_namespace
+from data_gen.minecraft.commands import add_commands
 from data_gen.records import FORMATS, DataError, infer_format, write_records
 from data_gen.registry import DOMAINS
 
@@ -38,11 +39,14 @@ def build_parser() -> argparse.ArgumentParser:
             help="output format (default: from the --out suffix)",
         )
         add_arguments(p, domain.config_cls)
+    add_commands(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if hasattr(args, "handler"):
+        return _run_handler(args)
     domain = DOMAINS[args.domain]
     try:
         if args.n < 1:
@@ -64,4 +68,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("interrupted: no output written", file=sys.stderr)
         return 130
     print(f"wrote {count} {args.domain} records to {args.out}", file=sys.stderr)
+    return 0
+
+
+def _run_handler(args: argparse.Namespace) -> int:
+    """The Minecraft and procedure commands: the same one-line errors and exit codes."""
+    try:
+        message = args.handler(args)
+    except (ConfigError, DataError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {exc.filename or args.out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted: no output written", file=sys.stderr)
+        return 130
+    print(message, file=sys.stderr)
     return 0

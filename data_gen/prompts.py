@@ -145,5 +145,9 @@ def training_prompt(example: dict) -> str:
     The numbers make every line unique, so a model writing a step-by-step trace can find
     action k by its number instead of counting lines among many identical ones."""
     lines = [f"{example['domain']} start {example['initial_state']}"]
+    if example["domain"] == "minecraft":  # one action, numbered candidate next states
+        lines.append(f"action {example['action']}")
+        lines += [f"{k}. {c}" for k, c in enumerate(example["candidate_states"], start=1)]
+        return "\n".join([*lines, "?"]) + "\n"
     lines += [f"{k}. {action}" for k, action in enumerate(example["actions"], start=1)]
     return "\n".join([*lines, "?"]) + "\n"

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from data_gen import chess_game, shell_game
+from data_gen import chess_game, minecraft_game, shell_game
 from data_gen.config import ConfigError, from_dict
 
 
@@ -15,9 +16,14 @@ class Domain:
     name: str
     config_cls: type
     generate: Callable[..., Iterator[dict]]  # (config, split, seed, n, start=0)
-    instructions: Callable[[dict], str]  # MET-Bench domain instructions for an example
-    question: Callable[[dict, str], str]  # MET-Bench question for (example, style)
-    caption: str  # text that precedes each action image after the first
+    # MET-Bench text of the action-sequence domains (Minecraft rows have their own prompt)
+    instructions: Callable[[dict], str] | None = None
+    question: Callable[[dict, str], str] | None = None
+    caption: str = ""
+
+    def takes(self, option: str) -> bool:
+        """Whether the domain's config has this option (e.g. `actions`, `images`)."""
+        return any(f.name == option for f in dataclasses.fields(self.config_cls))
 
     def config(self, **values: Any) -> Any:
 
@@ -41,6 +47,7 @@ DOMAINS: dict[str, Domain] = {
         shell_game.question,
         shell_game.CAPTION,
     ),
+    "minecraft": Domain("minecraft", minecraft_game.MinecraftConfig, minecraft_game.generate),
 }
 
 

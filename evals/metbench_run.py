@@ -41,7 +41,8 @@ ROW_FIELDS = (
 
 def _generated(domain: str, seed: int, images: int, cap: int) -> Iterator[dict]:
     spec = get_domain(domain)
-    config = spec.config(actions=RECORD_ACTIONS, images=images)
+    options = {"actions": RECORD_ACTIONS, "images": images}
+    config = spec.config(**{k: v for k, v in options.items() if spec.takes(k)})
     chunk = 500
     for start in range(0, cap, chunk):
         yield from spec.generate(config, "test", seed, min(chunk, cap - start), start)
@@ -78,8 +79,6 @@ def source(
     if hub:
         repo, revision = HUB[domain]
         return _hub(domain), {"dataset": repo, "revision": revision}
-    if domain == "minecraft":
-        raise ConfigError("minecraft needs --data minecraft=PATH or --hub")
     description = {"dataset": f"generated:{domain}", "revision": f"seed={seed}"}
     return _generated(domain, seed, images, max(10_000, 50 * limit)), description
 

@@ -25,6 +25,8 @@ def format_trace(domain: str, actions: Sequence[str], states: Sequence, final: s
             f"{k}. {states[k - 1]} {actions[k - 1]} > {states[k]}"
             for k in range(1, len(actions) + 1)
         ]
+    elif domain == "minecraft":
+        lines = []  # a single action: the answer alone
     else:
         raise ValueError(f"no trace format for domain {domain!r}")
     return "\n".join([*lines, f"FINAL ANSWER: {final}"])

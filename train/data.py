@@ -22,9 +22,7 @@ def held_out_fingerprints(cfg: EvalSection) -> set[str]:
     """Fingerprints of every example the MET-Bench evals will score."""
     keys: set[str] = set()
     for domain in cfg.domains:
-        if domain == "minecraft":
-            continue
-        for n in cfg.actions:
+        for n in [None] if domain == "minecraft" else cfg.actions:
             records, _ = source(domain, {}, False, cfg.seed, 0, cfg.limit)
             keys.update(e["fingerprint"] for e in select_examples(records, domain, cfg.limit, n))
     return keys
@@ -42,7 +40,9 @@ class TaskPool:
         self.sources = []
         for task in cfg.tasks:
             spec = get_domain(task.domain)
-            options = dict(task.options, actions=max(max_actions, RECORD_ACTIONS // 10))
+            options = dict(task.options)
+            if spec.takes("actions"):
+                options.setdefault("actions", max(max_actions, RECORD_ACTIONS // 10))
             self.sources.append((spec, spec.config(**options), task.weight))
         self.weights = [w for _, _, w in self.sources]
         self.cache: dict[tuple[str, int], dict] = {}
@@ -84,7 +84,8 @@ class TaskPool:
         }
 
     def sft_row(self, task: dict) -> dict:
-        trace = format_trace(task["domain"], task["actions"], task["states"], task["target"])
+        steps = task.get("actions", []), task.get("states", [])
+        trace = format_trace(task["domain"], *steps, task["target"])
         completion: str | list[dict] = trace
         if self.chat:
             completion = [{"role": "assistant", "content": trace}]

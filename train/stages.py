@@ -67,7 +67,7 @@ class AccuracyStop(TrainerCallback):
 
         was_training = model.training
         model.eval()
-        longest = max(len(t["actions"]) for t in self.tasks)
+        longest = max(len(t.get("actions", ())) for t in self.tasks)
         backend = HFBackend.from_model(
             model, processing_class, max_tokens=16 * longest + 24, batch_size=64
         )

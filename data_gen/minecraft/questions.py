@@ -1,0 +1,275 @@
+"""Questions over Minecraft logs, answered from the log (never by a model), as verifiable-reward
+rows the scoring core scores: `scorer` names the rewards scorer and `target` its answer."""
+
+from __future__ import annotations
+
+import json
+import random
+from collections.abc import Iterator
+
+from data_gen.minecraft import mclog
+from data_gen.minecraft.recipes import RECIPES, SMELTS, requirements
+from data_gen.minecraft.sim import Simulator, facing, heading, norm_yaw
+from data_gen.procedures import StepDAG
+
+HEADINGS = ["north", "east", "south", "west"]
+ANSWER = "End with a line FINAL ANSWER: "
+
+
+def state_json(st: dict) -> str:
+    """A MET-Bench state string: inventory, position, heading and held item."""
+    return json.dumps(
+        {
+            "inventory": st["inventory"],
+            "position": st.get("pos"),
+            "yaw": st.get("yaw"),
+            "equipped": st.get("equipped"),
+        },
+        sort_keys=True,
+        separators=(",", ":"),
+    )
+
+
+def _log_text(ep: mclog.Episode, k: int) -> str:
+    lines = [f"{i + 1}. {s['action']['text']}" for i, s in enumerate(ep.steps[:k])]
+    return "\n".join(lines)
+
+
+def _distractors(before: dict, after: dict, step: dict, rng: random.Random) -> list[dict]:
+    """Plausible wrong next states: the action fails, the wrong output count, the wrong input
+    consumed, the wrong direction or an off-by-one position, an untouched item changed."""
+    out = [before]
+    delta = step["delta"]
+    inv = after["inventory"]
+    for item, d in delta.items():
+        if d > 0:
+            for wrong in (1, d + 1, d * 2, max(1, d - 1)):
+                if wrong != d:
+                    out.append(
+                        dict(after, inventory=_with(inv, item, inv.get(item, 0) - d + wrong))
+                    )
+        else:
+            out.append(dict(after, inventory=_with(inv, item, inv.get(item, 0) - d)))
+    spare = sorted(set(before["inventory"]) - set(delta))
+    for item in rng.sample(spare, min(2, len(spare))):
+        out.append(dict(after, inventory=_with(inv, item, inv[item] + rng.choice([-1, 1]))))
+    if after.get("pos") and before.get("pos") and after["pos"] != before["pos"]:
+        b, a = before["pos"], after["pos"]
+        back = [2 * b[i] - a[i] for i in range(3)]
+        dx, dz = facing(after["yaw"])
+        out += [dict(after, pos=back), dict(after, pos=[a[0] + dx, a[1], a[2] + dz])]
+        out.append(dict(after, pos=[a[0] - dx, a[1], a[2] - dz]))
+    if after.get("yaw") != before.get("yaw") and after.get("yaw") is not None:
+        turn = norm_yaw(after["yaw"] - before["yaw"])
+        out.append(dict(after, yaw=norm_yaw(before["yaw"] - turn)))
+        out.append(dict(after, yaw=norm_yaw(after["yaw"] + 180)))
+    if after.get("equipped") != before.get("equipped"):
+        out.append(dict(after, equipped=before.get("equipped")))
+    for item in ("planks", "stick", "cobblestone"):
+        out.append(dict(after, inventory=_with(inv, item, inv.get(item, 0) + 1)))
+    return out
+
+
+def _with(inv: dict, item: str, count: int) -> dict:
+    out = dict(inv)
+    if count > 0:
+        out[item] = count
+    else:
+        out.pop(item, None)
+    return dict(sorted(out.items()))
+
+
+def metbench_rows(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
+    """MET-Bench-style 4-way next-state rows (official schema; `correct_choice` 1-based)."""
+    invs = mclog.inventories(ep)
+    states = [dict(ep.initial, inventory=invs[0])]
+    for k, step in enumerate(ep.steps):
+        states.append({"inventory": invs[k + 1], **{f: step.get(f) for f in mclog.STATE_FIELDS}})
+    for k, step in enumerate(ep.steps):
+        before, after = states[k], states[k + 1]
+        correct = state_json(after)
+        pool, seen = [], {correct}
+        for d in _distractors(before, after, step, rng):
+            s = state_json(d)
+            if s not in seen:
+                seen.add(s)
+                pool.append(s)
+        if len(pool) < 3:
+            continue
+        fail_first = [pool[0]] if state_json(before) == pool[0] else []
+        rest = [p for p in pool if p not in fail_first]
+        wrong = fail_first + rng.sample(rest, 3 - len(fail_first))
+        candidates = [correct, *wrong]
+        rng.shuffle(candidates)
+        yield {
+            "initial_state": state_json(before),
+            "action": step["action"]["text"],
+            "candidate_states": candidates,
+            "correct_choice": candidates.index(correct) + 1,
+            "episode_id": ep.header["episode_id"],
+            "step": k,
+        }
+
+
+def log_questions(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
+    """Questions over a stretch of the log, one of each type where the log can answer it."""
+    invs = mclog.inventories(ep)
+    n = len(ep.steps)
+    if n < 2:
+        return
+    k = rng.randint(1, n)
+    inv = invs[k]
+    start = json.dumps(ep.initial["inventory"], sort_keys=True)
+    head = f"Start inventory: {start}\nActions:\n{_log_text(ep, k)}\n"
+    base = {"episode_id": ep.header["episode_id"], "n_actions": k}
+    items = sorted(set(inv) | set(ep.initial["inventory"])) or ["log"]
+    item = rng.choice(items)
+    yield {
+        **base,
+        "question_type": "final_count",
+        "scorer": "count",
+        "prompt": f"{head}How many {item} does the player hold now? {ANSWER}<number>",
+        "target": inv.get(item, 0),
+    }
+    yield {
+        **base,
+        "question_type": "final_inventory",
+        "scorer": "inventory",
+        "prompt": f"{head}What is the full inventory now? {ANSWER}<JSON object>",
+        "target": json.dumps(inv, sort_keys=True),
+    }
+    target = rng.choice(sorted(RECIPES) + sorted(SMELTS))
+    verb = "smelt" if target in SMELTS and target not in RECIPES else "craft"
+    recipe = RECIPES.get(target) or SMELTS[target]
+    ok = all(inv.get(i, 0) >= c for i, c in recipe.inputs)
+    station_ok = recipe.station is None or _station_ok(ep, k, recipe.station)
+    yield {
+        **base,
+        "question_type": "feasibility",
+        "scorer": "catbench",
+        "prompt": f"{head}Can the player {verb} {target} now (ingredients"
+        f"{' and ' + recipe.station + ' in reach' if recipe.station else ''})? {ANSWER}yes or no",
+        "target": int(ok and station_ok),
+        "label": int(ok and station_ok),
+    }
+    changed = [t for t in range(n) if ep.steps[t]["delta"]]
+    if changed:
+        t = rng.choice(changed)
+        true = ep.steps[t]["action"]["text"]
+        others = sorted({s["action"]["text"] for s in ep.steps} - {true})
+        if len(others) >= 3:
+            options = [true, *rng.sample(others, 3)]
+            rng.shuffle(options)
+            listed = "\n".join(f"{i}. {o}" for i, o in enumerate(options, 1))
+            yield {
+                **base,
+                "question_type": "which_action",
+                "scorer": "minecraft",
+                "prompt": f"Inventory before: {json.dumps(invs[t], sort_keys=True)}\n"
+                f"Inventory after: {json.dumps(invs[t + 1], sort_keys=True)}\n"
+                f"Which action explains the change?\n{listed}\n{ANSWER}[1-4]",
+                "target": options.index(true) + 1,
+            }
+    step = ep.steps[k - 1]
+    if step.get("yaw") is not None and ep.initial.get("yaw") is not None:
+        moves = [
+            s["action"]["text"] for s in ep.steps[:k] if s["action"]["name"] in ("move", "turn")
+        ]
+        word = heading(step["yaw"])
+        listed = ", ".join(f"{i}. {h}" for i, h in enumerate(HEADINGS, 1))
+        yield {
+            **base,
+            "question_type": "heading",
+            "scorer": "minecraft",
+            "prompt": f"The player starts facing {heading(ep.initial['yaw'])}. Moves: "
+            f"{'; '.join(moves) or 'none'}. Which way does the player face now? {listed}. "
+            f"{ANSWER}[1-4]",
+            "target": HEADINGS.index(word) + 1,
+        }
+    goal = ep.header.get("task")
+    if goal in RECIPES or goal in SMELTS:
+        yield {
+            **base,
+            "question_type": "remaining",
+            "scorer": "inventory",
+            "prompt": f"{head}Which raw materials are still needed for one {goal}? "
+            f"{ANSWER}<JSON object>",
+            "target": json.dumps(requirements(goal, inv), sort_keys=True),
+        }
+
+
+def _station_ok(ep: mclog.Episode, k: int, station: str) -> bool:
+    """Whether the last place/craft at a station within the first k steps says it is in reach:
+    replayed from the simulator when the log comes from it."""
+    if ep.header.get("source") != "sim" or ep.header.get("seed") is None:
+        return False
+    sim = Simulator(ep.header["seed"], ep.initial["inventory"])
+    for s in ep.steps[:k]:
+        sim.step(s["action"])
+    return sim.station_near(station) is not None
+
+
+def sim_episode(split: str, seed: int, j: int, goal: str | None, noise: float) -> mclog.Episode:
+    """Episode j of a split: seeded by (split, seed, j), so splits never share an episode."""
+    from data_gen.minecraft.sim import episode
+
+    ep_seed = random.Random(f"minecraft/{split}/{seed}/{j}").getrandbits(31)
+    init, steps, sim = episode(ep_seed, goal, noise)
+    return mclog.build(
+        f"sim-{split}-{j:06d}",
+        "sim",
+        sim.goal,  # type: ignore[attr-defined]
+        ep_seed,
+        init,
+        steps,
+        snapshot_every=10,
+        success=sim.inventory.get(sim.goal, 0) > 0,  # type: ignore[attr-defined]
+    )
+
+
+def crafting_dag(ep: mclog.Episode) -> StepDAG:
+    """The successful crafting-plan steps of an episode (mine, craft, smelt, place, equip) and
+    their dependencies: a step depends on the steps that produced what it consumed, on the
+    placement of the station it used and on the equip of the tool it mined with."""
+    steps, edges = [], set()
+    producers: dict[str, list[list[int]]] = {}  # item -> [[step index, units left], ...]
+    placed: dict[str, int] = {}
+    equipped_by: int | None = None
+    for s in ep.steps:
+        name = s["action"]["name"]
+        if name not in ("mine", "craft", "smelt", "place", "equip") or (
+            not s["delta"] and name != "equip"
+        ):
+            continue
+        if any(e["kind"] == "fail" for e in s["events"]):
+            continue
+        idx = len(steps)
+        steps.append(s["action"]["text"] + ".")
+        for item, d in s["delta"].items():
+            need = -d
+            for entry in producers.get(item, []):
+                if need <= 0:
+                    break
+                if entry[1] > 0:
+                    take = min(entry[1], need)
+                    entry[1] -= take
+                    need -= take
+                    edges.add((entry[0], idx))
+        recipe = RECIPES.get(s["action"].get("item", "")) or SMELTS.get(s["action"].get("item", ""))
+        if name in ("craft", "smelt") and recipe and recipe.station in placed:
+            edges.add((placed[recipe.station], idx))
+        if name == "mine" and equipped_by is not None:
+            edges.add((equipped_by, idx))
+        if name == "place":
+            placed[s["action"]["item"]] = idx
+        if name == "equip":
+            equipped_by = idx
+            item = s["action"]["item"]
+            for entry in producers.get(item, [])[-1:]:
+                edges.add((entry[0], idx))
+        for item, d in s["delta"].items():
+            if d > 0:
+                producers.setdefault(item, []).append([idx, d])
+    return StepDAG(
+        f"obtain {ep.header['task'].replace('_', ' ')}", steps, edges, ep.header["episode_id"]
+    )

@@ -1,0 +1,118 @@
+"""Questions over logs: answers come from the log, the shared scorers accept the oracle answer,
+and MET-Bench-style rows load through the benchmark path."""
+
+import json
+import random
+
+import pytest
+
+from data_gen.minecraft import mclog, questions
+from data_gen.minecraft.questions import sim_episode, state_json
+from data_gen.minecraft_game import MinecraftConfig, generate
+from data_gen.prompts import task_messages
+from data_gen.tasks import select_examples, task_fingerprint
+from rewards.scorers import scorer_for
+
+
+def metbench_generate(split: str, seed: int, n: int) -> list[dict]:
+    return list(generate(MinecraftConfig(), split, seed, n))
+
+
+ROWS = metbench_generate("test", 0, 500)
+
+
+def test_every_four_way_row_has_one_true_next_state_and_four_distinct_candidates():
+    for row in ROWS:
+        cands = row["candidate_states"]
+        assert len(cands) == 4 and len(set(cands)) == 4
+        assert 1 <= row["correct_choice"] <= 4
+    # recompute the true next state from the episode the row came from
+    for row in ROWS[:150]:
+        j = int(row["episode_id"].rsplit("-", 1)[1])
+        ep = sim_episode("test", 0, j, None, 0.15)
+        invs = mclog.inventories(ep)
+        step = ep.steps[row["step"]]
+        after = {"inventory": invs[row["step"] + 1], **{f: step[f] for f in mclog.STATE_FIELDS}}
+        matches = [c for c in row["candidate_states"] if c == state_json(after)]
+        assert len(matches) == 1
+        assert row["candidate_states"].index(matches[0]) + 1 == row["correct_choice"]
+
+
+def test_rows_are_deterministic_and_the_answer_position_is_shuffled():
+    again = list(metbench_generate("test", 0, 50))
+    assert again == ROWS[:50]
+    assert list(metbench_generate("test", 1, 50)) != again
+    positions = {r["correct_choice"] for r in ROWS}
+    assert positions == {1, 2, 3, 4}
+
+
+def test_train_and_test_rows_share_no_fingerprint():
+    train = {task_fingerprint("minecraft", r) for r in metbench_generate("train", 0, 500)}
+    test = {task_fingerprint("minecraft", r) for r in ROWS}
+    assert not train & test  # episodes spawn at seeded positions, so even first steps differ
+
+
+def test_rows_load_through_the_benchmark_selection_and_prompt():
+    selected = select_examples(ROWS, "minecraft", limit=20, actions=None)
+    assert len(selected) == 20
+    text = task_messages(selected[0], "minecraft", "text", "paper")[0]["content"]
+    assert selected[0]["action"] in text and "Choice 4:" in text
+    assert selected[0]["target"] == selected[0]["correct_choice"]
+
+
+def oracle(row: dict) -> str:
+    target = row["target"]
+    if row["scorer"] == "catbench":
+        return "yes" if target else "no"
+    return f"FINAL ANSWER: {target}"
+
+
+def test_oracle_answers_score_one_and_wrong_ones_do_not():
+    rng = random.Random(0)
+    kinds = set()
+    for j in range(40):
+        ep = sim_episode("train", 2, j, None, 0.15)
+        for q in questions.log_questions(ep, rng):
+            kinds.add(q["question_type"])
+            scorer = scorer_for(q)
+            answer = scorer.parse(oracle(q), q)
+            assert answer is not None and scorer.correct(answer, q), q
+            if q["scorer"] == "count":
+                assert not scorer.correct(scorer.parse(f"FINAL ANSWER: {q['target'] + 1}", q), q)
+    assert kinds == {
+        "final_count",
+        "final_inventory",
+        "feasibility",
+        "which_action",
+        "heading",
+        "remaining",
+    }
+
+
+def test_final_counts_agree_with_the_next_snapshot():
+    rng = random.Random(1)
+    for j in range(30):
+        ep = sim_episode("train", 3, j, None, 0.1)
+        invs = mclog.inventories(ep)
+        for q in questions.log_questions(ep, rng):
+            if q["question_type"] == "final_inventory":
+                assert json.loads(q["target"]) == invs[q["n_actions"]]
+            if q["question_type"] == "final_count":
+                item = q["prompt"].split("How many ")[1].split(" does")[0]
+                assert q["target"] == invs[q["n_actions"]].get(item, 0)
+
+
+@pytest.mark.parametrize("goal", ["stone_pickaxe", "iron_pickaxe"])
+def test_crafting_plans_become_step_dags(goal):
+    ep = sim_episode("train", 0, 0, goal, 0.0)
+    dag = questions.crafting_dag(ep)
+    steps = dag.steps
+    dep = dag.dependent_pairs()
+    table = steps.index("Place crafting table.")
+    pick = steps.index("Craft 1 wooden pickaxe.")
+    first_log = steps.index("Mine log.")
+    assert (table, pick) in dep and (first_log, table) in dep
+    assert not dag.backward_edges
+    final = len(steps) - 1
+    assert steps[final].startswith("Craft 1 " + goal.replace("_", " "))
+    assert all((i, final) in dep for i in (first_log, table))

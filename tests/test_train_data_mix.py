@@ -1,0 +1,33 @@
+"""Training configs mix Minecraft rows with chess and shell: one pool, one reward registry."""
+
+import random
+
+from data_gen.tasks import ActionCounts
+from rewards.functions import REWARD_FUNCS as REWARDS
+from train.config import DataSection, EvalSection, TaskSource
+from train.data import TaskPool, held_out_fingerprints
+
+
+def test_pool_mixes_minecraft_with_shell_and_rewards_score_both():
+    cfg = DataSection(
+        tasks=[TaskSource(domain="shell"), TaskSource(domain="minecraft", options={"noise": 0.2})],
+        records=200,
+    )
+    held = held_out_fingerprints(EvalSection(domains=["shell", "minecraft"], limit=20))
+    pool = TaskPool(cfg, 6, held)
+    rng = random.Random(0)
+    tasks = [pool.task(rng, ActionCounts.parse("1..6")) for _ in range(60)]
+    assert {t["domain"] for t in tasks} == {"shell", "minecraft"}
+    for task in tasks:
+        row = pool.grpo_row(task)
+        sft = pool.sft_row(task)
+        assert sft["completion"].endswith(f"FINAL ANSWER: {task['target']}")
+        columns = {k: [v] for k, v in row.items() if k != "prompt"}
+        right = REWARDS["correctness"]([row["prompt"]], [sft["completion"]], **columns)
+        wrong_answer = sft["completion"].rsplit(" ", 1)[0] + " 0"
+        wrong = REWARDS["correctness"]([row["prompt"]], [wrong_answer], **columns)
+        assert right == [1.0] and wrong == [0.0]
+        if task["domain"] == "minecraft":
+            assert "Choice" not in row["prompt"] and task["action"] in row["prompt"]
+            assert all(c in row["prompt"] for c in task["candidate_states"])
+    assert len(held) == 40
