@@ -8,6 +8,7 @@ import pytest
 
 from data_gen.minecraft import mclog, questions
 from data_gen.minecraft.questions import sim_episode, state_json
+from data_gen.minecraft.sim import OFFSETS, facing, norm_yaw
 from data_gen.minecraft_game import MinecraftConfig, generate
 from data_gen.prompts import task_messages
 from data_gen.tasks import select_examples, task_fingerprint
@@ -85,6 +86,7 @@ def test_oracle_answers_score_one_and_wrong_ones_do_not():
         "feasibility",
         "which_action",
         "heading",
+        "distance",
         "remaining",
     }
 
@@ -100,6 +102,16 @@ def test_final_counts_agree_with_the_next_snapshot():
             if q["question_type"] == "final_count":
                 item = q["prompt"].split("How many ")[1].split(" does")[0]
                 assert q["target"] == invs[q["n_actions"]].get(item, 0)
+            if q["question_type"] == "distance":  # replay the moves from the start
+                x, z, yaw = 0, 0, ep.initial["yaw"]
+                for s in ep.steps[: q["n_actions"]]:
+                    act = s["action"]
+                    if act["name"] == "turn":
+                        yaw = norm_yaw(yaw + act["degrees"])
+                    elif act["name"] == "move":
+                        dx, dz = facing(yaw + OFFSETS[act["direction"]])
+                        x, z = x + dx * act["blocks"], z + dz * act["blocks"]
+                assert q["target"] == abs(x) + abs(z)
 
 
 @pytest.mark.parametrize("goal", ["stone_pickaxe", "iron_pickaxe"])

@@ -186,6 +186,17 @@ def log_questions(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
             f"{ANSWER}[1-4]",
             "target": HEADINGS.index(word) + 1,
         }
+        start, end = ep.initial.get("pos"), step.get("pos")
+        if start and end:
+            yield {
+                **base,
+                "question_type": "distance",
+                "scorer": "count",
+                "prompt": f"The player starts facing {heading(ep.initial['yaw'])}. Moves: "
+                f"{'; '.join(moves) or 'none'}. How many blocks away from the start is the player "
+                f"now (east-west plus north-south)? {ANSWER}<number>",
+                "target": round(abs(end[0] - start[0]) + abs(end[2] - start[2])),
+            }
     goal = ep.header.get("task")
     if goal in RECIPES or goal in SMELTS:
         yield {
