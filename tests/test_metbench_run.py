@@ -243,3 +243,29 @@ def test_local_official_files_load_through_data_option(tiny_model, tmp_path):
     rows = [json.loads(x) for x in (out / "shell-text.jsonl").read_text().splitlines()]
     assert rows[0]["example_id"] == first["example_id"]
     assert rows[0]["target"] == first["states"][5]
+
+
+def test_minecraft_runs_offline_on_the_generated_test_split(tiny_model, tmp_path):
+    out = tmp_path / "mc"
+    evals(
+        "metbench",
+        "run",
+        "--model",
+        str(tiny_model),
+        "--domains",
+        "minecraft",
+        "--limit",
+        "5",
+        "--prompt",
+        "zero-shot",
+        "--max-tokens",
+        "8",
+        "--output",
+        str(out),
+    )
+    rows = [json.loads(x) for x in (out / "minecraft-text.jsonl").read_text().splitlines()]
+    assert len(rows) == 5 and all(1 <= r["target"] <= 4 for r in rows)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["minecraft/text"]["count"] == 5
+    manifest = json.loads((out / "minecraft-selection.json").read_text())
+    assert manifest["dataset"] == "generated:minecraft"
