@@ -34,19 +34,19 @@ def main() -> None:
     runs = []
     for s in range(args.episodes):
         init, steps, sim = episode(s, None, noise=0.15)
-        runs.append((s, init["inventory"], [a for a, *_ in steps], steps, sim.goal))
+        runs.append((s, init, [a for a, *_ in steps], steps, sim.goal))
     n_steps = sum(len(r[2]) for r in runs)
 
     def replay() -> None:
-        for seed, inv, acts, _, _ in runs:
-            sim = Simulator(seed, inv)
+        for seed, init, acts, _, _ in runs:
+            sim = Simulator(seed, init["inventory"])
             step = sim.step
             for act in acts:
                 step(act)
 
     def replay_with_state() -> None:
-        for seed, inv, acts, _, _ in runs:
-            sim = Simulator(seed, inv)
+        for seed, init, acts, _, _ in runs:
+            sim = Simulator(seed, init["inventory"])
             for act in acts:
                 sim.step(act)
                 sim.state()
@@ -55,11 +55,11 @@ def main() -> None:
         for s in range(args.episodes):
             episode(s, None, noise=0.15)
 
-    logs = [mclog.build(f"e{s}", "sim", g, s, {"inventory": inv}, st) for s, inv, _, st, g in runs]
+    logs = [mclog.build(f"e{s}", "sim", g, s, init, st) for s, init, _, st, g in runs]
 
     def build() -> None:
-        for s, inv, _, st, g in runs:
-            mclog.build(f"e{s}", "sim", g, s, {"inventory": inv}, st, snapshot_every=10)
+        for s, init, _, st, g in runs:
+            mclog.build(f"e{s}", "sim", g, s, init, st, snapshot_every=10)
 
     counts = {}
 
@@ -83,7 +83,7 @@ def main() -> None:
     print(f"simulator steps/s, policy + dynamics:      {n_steps / t_policy:10.0f}")
     print(f"mclog steps/s built (snapshots every 10):  {n_steps / t_build:10.0f}")
     print(f"4-way next-state rows/s:                   {counts['rows'] / t_rows:10.0f}")
-    print(f"log questions/s (6 types):                 {counts['log'] / t_log:10.0f}")
+    print(f"log questions/s (7 types):                 {counts['log'] / t_log:10.0f}")
 
 
 if __name__ == "__main__":
