@@ -106,7 +106,7 @@ def export_minerl(ep: mclog.Episode, stream_dir: str | os.PathLike) -> Path:
     arrays["action$camera"] = np.array([t.get("camera", (0.0, 0.0)) for t in ticks], np.float32)
     for key in ENUMS:
         arrays[f"action${key}"] = np.array([t.get(key, "none") for t in ticks], dtype=object)
-    got: set[str] = set()
+    got = set(ep.initial["inventory"])  # the sparse reward pays on first acquisition
     reward = []
     for s in states:
         r = 0.0
