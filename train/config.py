@@ -91,6 +91,7 @@ class WarmStartSection:
 class GRPOSection:
     steps: int = 100
     learning_rate: float = 1e-4
+    lr_scheduler: Literal["constant", "cosine", "linear"] = "constant"
     per_device_batch_size: int = 32  # completions per device per optimiser step
     gradient_accumulation_steps: int = 1
     num_generations: int = 8

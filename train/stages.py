@@ -171,7 +171,7 @@ def build_grpo_trainer(
         output_dir=str(out),
         max_steps=g.steps,
         learning_rate=g.learning_rate,
-        lr_scheduler_type="constant",
+        lr_scheduler_type=g.lr_scheduler,
         per_device_train_batch_size=g.per_device_batch_size,
         gradient_accumulation_steps=g.gradient_accumulation_steps,
         num_generations=g.num_generations,
