@@ -1,29 +1,34 @@
 # The main job on the embedded default model, sized for 2 CPU cores (README: `make quickstart`):
 #   accelerate launch --config_file configs/accelerate/cpu-1.yaml -m train \
 #       --config configs/quickstart.yaml
-# Stages: build the embedded model -> SFT warm start on shell-game traces (1..10 swaps) ->
-# GRPO with LoRA on 6..10 swaps. Base, warm start and every checkpoint are judged on held-out
-# test examples: shell at 10 swaps (500) and chess at 10 moves (50; square accuracy).
+# Stages: build the embedded model -> SFT warm start on shell-game traces (1..10 swaps), stopped
+# as soon as the model can sometimes solve 10 swaps -> GRPO with LoRA on 10 swaps. Base, warm
+# start and every checkpoint are judged on held-out test examples: shell at 10 swaps (500) and
+# chess at 10 moves (50; square and changed-square accuracy).
 output_dir: runs/quickstart
 model: {name: embedded}
 data:
   tasks: [{domain: shell}]
   records: 20000
-warm_start:
-  steps: 900
+warm_start:  # stops once 70% of 128 fixed training tasks at 10 swaps are right
+  steps: 1400
   batch_size: 32
   learning_rate: 0.001
   actions: "1..10"
-grpo:
-  steps: 150
+  stop_accuracy: 0.7
+  check_every: 50
+  check_size: 128
+  check_actions: 10
+grpo:  # on 10 swaps only: the groups where the warm start is unsure
+  steps: 200
   learning_rate: 0.0003
   per_device_batch_size: 64
   num_generations: 8
   max_completion_length: 150
   temperature: 1.0
   num_iterations: 2
-  save_steps: 30
-  actions: "6..10"
+  save_steps: 50
+  actions: "10"
 lora: {r: 16, alpha: 32, target_modules: all-linear}
 curriculum: {enabled: false}
 rewards:
