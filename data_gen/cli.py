@@ -39,40 +39,29 @@ def build_parser() -> argparse.ArgumentParser:
             help="output format (default: from the --out suffix)",
         )
         add_arguments(p, domain.config_cls)
+        p.set_defaults(handler=_records)
     add_commands(sub)
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if hasattr(args, "handler"):
-        return _run_handler(args)
+def _records(args: argparse.Namespace) -> str:
+    """Records of one split of a MET-Bench domain (chess, shell, minecraft)."""
     domain = DOMAINS[args.domain]
-    try:
-        if args.n < 1:
-            raise ConfigError(f"--n must be at least 1, got {args.n}")
-        config = from_namespace(domain.config_cls, args)
-        infer_format(args.out, args.format)
-        records = domain.generate(config, args.split, args.seed, args.n)
-        progress = tqdm(
-            records, total=args.n, desc=f"{args.domain}/{args.split}", unit="rec", disable=None
-        )
-        count = write_records(progress, args.out, args.format)
-    except (ConfigError, DataError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"error: {exc.filename or args.out}: {exc.strerror}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted: no output written", file=sys.stderr)
-        return 130
-    print(f"wrote {count} {args.domain} records to {args.out}", file=sys.stderr)
-    return 0
+    if args.n < 1:
+        raise ConfigError(f"--n must be at least 1, got {args.n}")
+    config = from_namespace(domain.config_cls, args)
+    infer_format(args.out, args.format)
+    records = domain.generate(config, args.split, args.seed, args.n)
+    progress = tqdm(
+        records, total=args.n, desc=f"{args.domain}/{args.split}", unit="rec", disable=None
+    )
+    count = write_records(progress, args.out, args.format)
+    return f"wrote {count} {args.domain} records to {args.out}"
 
 
-def _run_handler(args: argparse.Namespace) -> int:
-    """The Minecraft and procedure commands: the same one-line errors and exit codes."""
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; bad input is a one-line error with exit code 2."""
+    args = build_parser().parse_args(argv)
     try:
         message = args.handler(args)
     except (ConfigError, DataError) as exc:
