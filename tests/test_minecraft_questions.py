@@ -91,6 +91,27 @@ def test_oracle_answers_score_one_and_wrong_ones_do_not():
     }
 
 
+def test_which_action_has_exactly_one_option_with_the_change():
+    rng = random.Random(4)
+    seen = 0
+    for j in range(40):
+        ep = sim_episode("train", 4, j, None, 0.2)
+        effects: dict[str, set] = {}
+        for s in ep.steps:
+            effects.setdefault(s["action"]["text"], set()).add(json.dumps(s["delta"]))
+        for q in questions.log_questions(ep, rng):
+            if q["question_type"] != "which_action":
+                continue
+            seen += 1
+            before, after = (json.loads(x.split(": ", 1)[1]) for x in q["prompt"].split("\n")[:2])
+            change = {k: after.get(k, 0) - before.get(k, 0) for k in set(before) | set(after)}
+            change = json.dumps({k: v for k, v in sorted(change.items()) if v})
+            options = [line.split(". ", 1)[1] for line in q["prompt"].split("\n")[3:7]]
+            matching = [i for i, o in enumerate(options, 1) if change in effects[o]]
+            assert matching == [q["target"]]
+    assert seen > 20
+
+
 def test_final_counts_agree_with_the_next_snapshot():
     rng = random.Random(1)
     for j in range(30):

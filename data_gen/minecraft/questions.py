@@ -155,8 +155,10 @@ def log_questions(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
     changed = [t for t in range(n) if ep.steps[t]["delta"]]
     if changed:
         t = rng.choice(changed)
-        true = ep.steps[t]["action"]["text"]
-        others = sorted({s["action"]["text"] for s in ep.steps} - {true})
+        true, delta = ep.steps[t]["action"]["text"], ep.steps[t]["delta"]
+        # an option that had this same effect anywhere in the log would be a second answer
+        explains = {s["action"]["text"] for s in ep.steps if s["delta"] == delta}
+        others = sorted({s["action"]["text"] for s in ep.steps} - explains)
         if len(others) >= 3:
             options = [true, *rng.sample(others, 3)]
             rng.shuffle(options)
@@ -177,13 +179,15 @@ def log_questions(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
         ]
         word = heading(step["yaw"])
         listed = ", ".join(f"{i}. {h}" for i, h in enumerate(HEADINGS, 1))
+        intro = (
+            f"The player starts facing {heading(ep.initial['yaw'])}. "
+            f"Moves: {'; '.join(moves) or 'none'}."
+        )
         yield {
             **base,
             "question_type": "heading",
             "scorer": "minecraft",
-            "prompt": f"The player starts facing {heading(ep.initial['yaw'])}. Moves: "
-            f"{'; '.join(moves) or 'none'}. Which way does the player face now? {listed}. "
-            f"{ANSWER}[1-4]",
+            "prompt": f"{intro} Which way does the player face now? {listed}. {ANSWER}[1-4]",
             "target": HEADINGS.index(word) + 1,
         }
         start, end = ep.initial.get("pos"), step.get("pos")
@@ -192,9 +196,8 @@ def log_questions(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
                 **base,
                 "question_type": "distance",
                 "scorer": "count",
-                "prompt": f"The player starts facing {heading(ep.initial['yaw'])}. Moves: "
-                f"{'; '.join(moves) or 'none'}. How many blocks away from the start is the player "
-                f"now (east-west plus north-south)? {ANSWER}<number>",
+                "prompt": f"{intro} How many blocks away from the start is the player now "
+                f"(east-west plus north-south)? {ANSWER}<number>",
                 "target": round(abs(end[0] - start[0]) + abs(end[2] - start[2])),
             }
     goal = ep.header.get("task")
