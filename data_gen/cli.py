@@ -1,4 +1,5 @@
-"""`python -m data_gen DOMAIN ...`: write records for one split of a domain."""
+"""`python -m data_gen COMMAND ...`: records for one split of a domain, Minecraft logs, and
+questions over logs and procedure graphs."""
 
 from __future__ import annotations
 
