@@ -161,18 +161,27 @@ def write_records(records: Iterable[dict], path: str | os.PathLike, fmt: str | N
     return len(rows)
 
 
+def json_lines(path: str | os.PathLike, errors: str = "strict") -> Iterator[tuple[int, Any]]:
+    """(line number, value) for every non-blank line of a JSON Lines file; a missing file or
+    a bad line is a DataError that names the file (and line)."""
+    try:
+        with open(path, encoding="utf-8", errors=errors) as handle:
+            for number, line in enumerate(handle, start=1):
+                if not line.strip():
+                    continue
+                try:
+                    yield number, json.loads(line)
+                except json.JSONDecodeError as exc:
+                    raise DataError(f"{path}:{number}: not valid JSON ({exc.msg})") from None
+    except OSError as exc:
+        raise DataError(f"{path}: {exc.strerror}") from None
+
+
 def _read_jsonl(path: Path) -> Iterator[dict]:
-    with open(path, encoding="utf-8") as handle:
-        for number, line in enumerate(handle, start=1):
-            if not line.strip():
-                continue
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise DataError(f"{path}:{number}: not valid JSON ({exc.msg})") from None
-            if not isinstance(row, dict):
-                raise DataError(f"{path}:{number}: expected a JSON object")
-            yield normalise(row, f"{path}:{number}")
+    for number, row in json_lines(path):
+        if not isinstance(row, dict):
+            raise DataError(f"{path}:{number}: expected a JSON object")
+        yield normalise(row, f"{path}:{number}")
 
 
 def _read_table(rows: Iterable[dict], path: Path) -> Iterator[dict]:

@@ -14,7 +14,7 @@ import numpy as np
 from data_gen.minecraft import mclog
 from data_gen.minecraft.recipes import DROPS, MINERL_ITEMS, RECIPES, SMELTS, family
 from data_gen.minecraft.sim import action, move, norm_yaw, turn
-from data_gen.records import DataError, atomic_path
+from data_gen.records import DataError, atomic_path, json_lines
 
 TICKS_PER_BLOCK = 5  # walking speed, about 4.3 blocks/s at 20 Hz
 MINE_TICKS = 4
@@ -367,19 +367,7 @@ def load_vpt(path: str | os.PathLike) -> mclog.Episode:
     compares), pose from the logged fields, crafting from GUI frames with craft_item stats.
     Frame 0 is the initial state; each later frame's input goes with the change it shows."""
     path = Path(path)
-    frames = []
-    try:
-        with open(path, encoding="utf-8") as f:
-            for number, raw in enumerate(f, 1):
-                if not raw.strip():
-                    continue
-                try:
-                    frame = json.loads(raw)
-                except json.JSONDecodeError:
-                    raise DataError(f"{path}:{number}: not valid JSON (truncated line?)") from None
-                frames.append((number, frame))
-    except OSError as exc:
-        raise DataError(f"{path}: {exc.strerror}") from None
+    frames = list(json_lines(path))
     if not frames:
         raise DataError(f"{path}: no frames")
     invs = [_inv(fr, f"{path}:{n}") for n, fr in frames]

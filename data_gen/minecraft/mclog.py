@@ -7,10 +7,9 @@ import json
 import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from data_gen.minecraft.recipes import ITEMS
-from data_gen.records import DataError, atomic_path
+from data_gen.records import DataError, atomic_path, json_lines
 
 SCHEMA = "mclog/1"
 STATE_FIELDS = ("pos", "yaw", "pitch", "equipped", "health", "food")
@@ -104,16 +103,11 @@ def write_log(ep: Episode, path: str | os.PathLike) -> None:
             f.write(json.dumps(line, separators=(",", ":")) + "\n")
 
 
-def parse_log(text_lines: Iterable[str], where: str) -> Episode:
-    """Parse mclog lines; errors name `where` and the line number."""
+def read_log(path: str | os.PathLike) -> Episode:
+    """Read an mclog file; errors name the file and line."""
+    where = str(path)
     ep: Episode | None = None
-    for number, raw in enumerate(text_lines, 1):
-        if not raw.strip():
-            continue
-        try:
-            obj = json.loads(raw)
-        except json.JSONDecodeError:
-            raise DataError(f"{where}:{number}: not valid JSON (truncated line?)") from None
+    for number, obj in json_lines(path, errors="replace"):
         kind = obj.get("type") if isinstance(obj, dict) else None
         if ep is None:
             if kind != "header" or obj.get("schema") != SCHEMA:
@@ -146,15 +140,6 @@ def _check_items(items: dict, ep: Episode, where: str) -> None:
     for item in items:
         if item not in ITEMS:
             raise DataError(f"{where}: unknown item {item!r}")
-
-
-def read_log(path: str | os.PathLike) -> Episode:
-    path = Path(path)
-    try:
-        with open(path, encoding="utf-8", errors="replace") as f:
-            return parse_log(f, str(path))
-    except OSError as exc:
-        raise DataError(f"{path}: {exc.strerror}") from None
 
 
 def inventories(ep: Episode) -> list[dict[str, int]]:
