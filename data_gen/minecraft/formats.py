@@ -301,6 +301,7 @@ def _macro_action(group: list[dict], delta: dict, eq_before, eq_after) -> tuple[
 
 # --- VPT contractor jsonl ------------------------------------------------------------------
 VPT_NAMES = {"log": "oak_log", "planks": "oak_planks"}
+VPT_BACK = {v: k for k, v in VPT_NAMES.items()}
 KEYMAP = {"forward": "key.keyboard.w", "back": "key.keyboard.s", "left": "key.keyboard.a"}
 KEYMAP |= {"right": "key.keyboard.d", "jump": "key.keyboard.space"}
 KEYMAP |= {"sneak": "key.keyboard.left.shift", "sprint": "key.keyboard.left.control"}
@@ -376,18 +377,21 @@ def load_vpt(path: str | os.PathLike) -> mclog.Episode:
         pos = [fr.get("xpos"), fr.get("ypos"), fr.get("zpos")]
         poses.append((None if None in pos else pos, fr.get("yaw") or 0.0, fr.get("pitch") or 0.0))
     equipped = [None] * len(invs)
-    ticks = [_vpt_tick(frames[k][1], frames[k - 1][1]) for k in range(1, len(frames))]
+    ticks = [
+        _vpt_tick(frames[k][1], frames[k - 1][1], invs[k], invs[k - 1])
+        for k in range(1, len(frames))
+    ]
     macro = _compress(ticks, invs, equipped, poses)
     init = mclog.state(invs[0], pos=poses[0][0], yaw=poses[0][1], pitch=poses[0][2])
     return mclog.build(path.stem, "vpt", "vpt", None, init, macro, item_ns="mc1.16")
 
 
 def _vpt_item(name: str) -> str:
-    back = {v: k for k, v in VPT_NAMES.items()}
-    return back.get(name, name)
+    return VPT_BACK.get(name, name)
 
 
-def _vpt_tick(frame: dict, prev: dict | None) -> dict:
+def _vpt_tick(frame: dict, prev: dict, inv: dict[str, int], prev_inv: dict[str, int]) -> dict:
+    """The input a frame records, with the change from the previous frame it explains."""
     keys = set((frame.get("keyboard") or {}).get("keys") or [])
     out: dict = {k: 1 for k, name in KEYMAP.items() if name in keys}
     mouse = frame.get("mouse") or {}
@@ -396,7 +400,7 @@ def _vpt_tick(frame: dict, prev: dict | None) -> dict:
     dx, dy = mouse.get("dx") or 0.0, mouse.get("dy") or 0.0
     if dx or dy:
         out["camera"] = (dy * CAMERA_SCALE, dx * CAMERA_SCALE)
-    if frame.get("isGuiOpen") and prev is not None:
+    if frame.get("isGuiOpen"):
         old, new = prev.get("stats") or {}, frame.get("stats") or {}
         for stat, value in new.items():
             if stat.startswith("minecraft.craft_item:") and value > old.get(stat, 0):
@@ -407,12 +411,11 @@ def _vpt_tick(frame: dict, prev: dict | None) -> dict:
             out["craft"] = "unknown"
     hot = [k for k in keys if k[-1:].isdigit() and k.startswith("key.keyboard.")]
     if hot:
-        names = list(_inv(frame))
+        names = list(inv)
         slot = frame.get("hotbar") or 0
         out["equip"] = names[slot] if slot < len(names) else "air"
     if 1 in (mouse.get("buttons") or []):
-        now = _inv(frame)
-        placed = [i for i, v in _inv(prev).items() if now.get(i, 0) < v] if prev else []
+        placed = [i for i, v in prev_inv.items() if inv.get(i, 0) < v]
         out["place"] = placed[0] if placed else "unknown"
     return out
 
