@@ -56,11 +56,10 @@ def _ticks(step: dict) -> list[dict]:
 
 def _tick_states(ep: mclog.Episode) -> tuple[list[dict], list[dict]]:
     """(ticks, state after each tick); a null tick separates macro steps."""
-    invs = mclog.inventories(ep)
     ticks, states = [], []
-    prev = dict(ep.initial, inventory=invs[0])
-    for k, step in enumerate(ep.steps):
-        after = {"inventory": invs[k + 1], **{f: step.get(f) for f in mclog.STATE_FIELDS}}
+    after_each = mclog.states(ep)
+    prev = after_each[0]
+    for step, after in zip(ep.steps, after_each[1:], strict=True):
         seq = _ticks(step)
         for t, tick in enumerate(seq):
             last = t == len(seq) - 1
@@ -315,7 +314,7 @@ def export_vpt(ep: mclog.Episode, path: str | os.PathLike) -> Path:
     stats: dict[str, int] = {}
     path = Path(path)
     with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
-        prev = dict(ep.initial, inventory=mclog.inventories(ep)[0])
+        prev = ep.initial
         # frame 0 is the state before any input; frame t+1 holds tick t's input and its result
         for t, (tick, st) in enumerate(zip([{}, *ticks], [prev, *states], strict=True)):
             keys = [KEYMAP[k] for k in KEYMAP if tick.get(k)]

@@ -26,18 +26,6 @@ class Episode:
     def initial(self) -> dict:
         return self.header["initial"]
 
-    @property
-    def final(self) -> dict:
-        return self.footer.get("final") or self.state_after(len(self.steps) - 1)
-
-    def state_after(self, k: int) -> dict:
-        """The state after step k (k = -1: the initial state), inventory by folding deltas."""
-        if k < 0:
-            return self.initial
-        inv = inventories(self)[k + 1]
-        step = self.steps[k]
-        return {"inventory": inv, **{f: step.get(f) for f in STATE_FIELDS}}
-
 
 def state(inventory: dict[str, int], **fields: object) -> dict:
     out = {"inventory": {k: v for k, v in sorted(inventory.items()) if v > 0}}
@@ -152,6 +140,15 @@ def inventories(ep: Episode) -> list[dict[str, int]]:
             if not inv[item]:
                 del inv[item]
         out.append(dict(sorted(inv.items())))
+    return out
+
+
+def states(ep: Episode) -> list[dict]:
+    """The initial state and the state after every step (inventories by folding deltas)."""
+    invs = inventories(ep)
+    out = [dict(ep.initial, inventory=invs[0])]
+    for k, step in enumerate(ep.steps):
+        out.append({"inventory": invs[k + 1], **{f: step.get(f) for f in STATE_FIELDS}})
     return out
 
 

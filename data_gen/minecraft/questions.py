@@ -81,10 +81,7 @@ def _with(inv: dict, item: str, count: int) -> dict:
 
 def metbench_rows(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
     """MET-Bench-style 4-way next-state rows (official schema; `correct_choice` 1-based)."""
-    invs = mclog.inventories(ep)
-    states = [dict(ep.initial, inventory=invs[0])]
-    for k, step in enumerate(ep.steps):
-        states.append({"inventory": invs[k + 1], **{f: step.get(f) for f in mclog.STATE_FIELDS}})
+    states = mclog.states(ep)
     for k, step in enumerate(ep.steps):
         before, after = states[k], states[k + 1]
         correct = state_json(after)
