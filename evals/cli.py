@@ -214,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="number of actions; several give an accuracy-vs-actions sweep",
     )
     p.add_argument("--limit", type=int, default=500, help="examples per domain")
+    p.set_defaults(limits={})  # per-domain limits (the train eval hook sets them)
     p.add_argument(
         "--prompt",
         choices=("paper", "zero-shot", "chain-of-thought", "training"),

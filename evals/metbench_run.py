@@ -91,7 +91,7 @@ def run(args: Any, make_backend: Any, rundir: Any) -> int:
         for n in [None] if domain == "minecraft" else counts:
             suffix = "" if n is None or len(counts) == 1 else f"@{n}"
             images = n if (n and "image" in args.modalities) else 0
-            limit = (getattr(args, "limits", None) or {}).get(domain, args.limit)
+            limit = args.limits.get(domain, args.limit)
             records, where = source(domain, args.data, args.hub, args.seed, images, limit)
             examples = select_examples(records, domain, limit, n)
             manifest = {
