@@ -32,7 +32,9 @@ class ChessConfig:
         default="standard",
         metadata={"help": "'earlier' starts each game from a position reached in another game"},
     )
-    pgn: str | None = field(default=None, metadata={"help": "take real games from this PGN file"})
+    pgn: str | None = field(
+        default=None, metadata={"help": "take real games from this PGN file", "input": True}
+    )
     test_percent: int = field(
         default=10, metadata={"help": "with --pgn, the share of games (by hash) in the test split"}
     )

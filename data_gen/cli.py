@@ -4,6 +4,8 @@ questions over logs and procedure graphs."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -56,13 +58,27 @@ def _records(args: argparse.Namespace) -> str:
     progress = tqdm(
         records, total=args.n, desc=f"{args.domain}/{args.split}", unit="rec", disable=None
     )
-    count = write_records(progress, args.out, args.format)
+    inputs = [
+        getattr(config, f.name) for f in dataclasses.fields(config) if f.metadata.get("input")
+    ]
+    count = write_records(progress, args.out, args.format, inputs=inputs)
     return f"wrote {count} {args.domain} records to {args.out}"
+
+
+def exit_on_signals() -> None:
+    """SIGTERM and SIGHUP end the run like Ctrl-C, so temporary outputs are removed."""
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, interrupt)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; bad input is a one-line error with exit code 2."""
     args = build_parser().parse_args(argv)
+    exit_on_signals()
     try:
         message = args.handler(args)
     except (ConfigError, DataError) as exc:

@@ -73,25 +73,70 @@ def to_json_line(record: dict) -> str:
     return json.dumps(row, ensure_ascii=False, separators=(",", ":"))
 
 
+_SUFFIX_FORMATS = {".jsonl": "jsonl", ".json": "jsonl", ".parquet": "parquet", "": "dataset"}
+# Written into every folder output; only a folder holding it may be replaced.
+OUTPUT_MARKER = ".statetrack-output"
+
+
 def infer_format(path: str | os.PathLike, fmt: str | None = None) -> str:
-    if fmt is not None:
-        if fmt not in FORMATS:
-            raise DataError(f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    """The format named by `path`'s suffix (no suffix: a `datasets` folder); an explicit
+    `fmt` must agree with a known suffix, and an unknown suffix needs one."""
+    if fmt is not None and fmt not in FORMATS:
+        raise DataError(f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    implied = _SUFFIX_FORMATS.get(Path(path).suffix.lower())
+    if implied is None:
+        if fmt is None:
+            raise DataError(f"cannot tell the format of {path} from its suffix; pass --format")
         return fmt
-    suffix = Path(path).suffix.lower()
-    if suffix in (".jsonl", ".json"):
-        return "jsonl"
-    if suffix == ".parquet":
-        return "parquet"
-    if suffix == "":
-        return "dataset"
-    raise DataError(f"cannot tell the format of {path} from its suffix; pass --format")
+    if fmt is not None and fmt != implied:
+        raise DataError(
+            f"--format {fmt} does not match {path} (its suffix means {implied}); "
+            "change the suffix or the format"
+        )
+    return implied
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    return path == folder or folder in path.parents
+
+
+def check_output(
+    path: str | os.PathLike, inputs: Iterable[str | os.PathLike] = (), directory: bool = False
+) -> Path:
+    """Refuse an output that would destroy what this tool did not write: an input (or a
+    folder holding one, or a path inside an input folder), a folder for a file output, or a
+    non-empty folder without the output marker."""
+    target = Path(path).resolve()
+    for item in inputs:
+        source = Path(item).resolve()
+        if _inside(target, source) or _inside(source, target):
+            raise DataError(f"output {path} would overwrite the input {item}; choose another path")
+    if target.is_dir() and not target.is_symlink():
+        if not directory:
+            raise DataError(f"output {path} is a folder; give a file path")
+        if any(target.iterdir()) and not (target / OUTPUT_MARKER).exists():
+            raise DataError(
+                f"output folder {path} is not empty and was not written by this tool; "
+                "choose a new or empty folder"
+            )
+    elif target.exists() and directory:
+        raise DataError(f"output {path} is a file; a folder output needs a new path")
+    return target
 
 
 @contextmanager
-def atomic_path(path: str | os.PathLike, directory: bool = False) -> Iterator[Path]:
-    """Yield a temporary sibling of `path`; it replaces `path` only if the block succeeds."""
+def atomic_path(
+    path: str | os.PathLike,
+    directory: bool = False,
+    inputs: Iterable[str | os.PathLike] = (),
+) -> Iterator[Path]:
+    """Yield a temporary sibling of `path`; it replaces `path` only if the block succeeds.
+
+    A folder output gets the output marker; an existing folder is replaced only when it
+    holds one (see `check_output`). The temporary file or folder is removed on every exit
+    path, signals turned into exceptions included."""
     target = Path(path)
+    check_output(target, inputs, directory)
     parent = target.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
@@ -107,9 +152,18 @@ def atomic_path(path: str | os.PathLike, directory: bool = False) -> Iterator[Pa
         tmp = Path(name)
     try:
         yield tmp
-        if directory and target.exists():
-            shutil.rmtree(target)
-        os.replace(tmp, target)
+        if directory:
+            (tmp / OUTPUT_MARKER).touch()
+            check_output(target, inputs, directory)  # the folder may have changed meanwhile
+            if target.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=parent))
+                os.replace(target, old / "x")
+                os.replace(tmp, target)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.replace(tmp, target)
+        else:
+            os.replace(tmp, target)
     except BaseException:
         if tmp.is_dir():
             shutil.rmtree(tmp, ignore_errors=True)
@@ -140,19 +194,26 @@ def _hf_dataset(records: list[dict]):
     return dataset
 
 
-def write_records(records: Iterable[dict], path: str | os.PathLike, fmt: str | None = None) -> int:
-    """Write all records atomically: a killed or failed run leaves no partial output."""
+def write_records(
+    records: Iterable[dict],
+    path: str | os.PathLike,
+    fmt: str | None = None,
+    inputs: Iterable[str | os.PathLike] = (),
+) -> int:
+    """Write all records atomically: a killed or failed run leaves no partial output, and
+    nothing this tool did not write is overwritten (see `check_output`)."""
     fmt = infer_format(path, fmt)
+    inputs = [i for i in inputs if i]
     count = 0
     if fmt == "jsonl":
-        with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as out:
+        with atomic_path(path, inputs=inputs) as tmp, open(tmp, "w", encoding="utf-8") as out:
             for record in records:
                 out.write(to_json_line(record))
                 out.write("\n")
                 count += 1
         return count
     rows = list(records)
-    with atomic_path(path, directory=fmt == "dataset") as tmp:
+    with atomic_path(path, directory=fmt == "dataset", inputs=inputs) as tmp:
         dataset = _hf_dataset(rows)
         if fmt == "parquet":
             dataset.to_parquet(str(tmp))

@@ -10,7 +10,7 @@ import json
 import sys
 from collections.abc import Sequence
 
-from data_gen.cli import OneLineParser
+from data_gen.cli import OneLineParser, exit_on_signals
 from data_gen.config import ConfigError
 from data_gen.records import DataError, read_records, write_records
 from rewards import catbench, metbench
@@ -39,7 +39,8 @@ def catbench_reference(args: argparse.Namespace) -> int:
     from evals.catbench_reference import reference_rows
 
     questions = list(read_records(args.questions))
-    count = write_records(reference_rows(questions, args.model_dir), args.out)
+    rows = reference_rows(questions, args.model_dir)
+    count = write_records(rows, args.out, inputs=[args.questions, args.model_dir])
     print(f"wrote {count} answer rows to {args.out}", file=sys.stderr)
     return 0
 
@@ -267,6 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    exit_on_signals()
     try:
         return args.func(args)
     except (ConfigError, DataError, metbench.TargetError) as exc:

@@ -15,7 +15,7 @@ from data_gen import procedures
 from data_gen.config import ConfigError
 from data_gen.minecraft import formats, mclog, questions
 from data_gen.minecraft.sim import GOALS
-from data_gen.records import DataError, read_records, write_records
+from data_gen.records import DataError, atomic_path, read_records, write_records
 
 GOAL_CHOICES = (*GOALS, "diamond")
 
@@ -68,17 +68,19 @@ def _check_n(args: argparse.Namespace) -> None:
 
 def _logs(args: argparse.Namespace) -> str:
     _check_n(args)
-    out = Path(args.out)
-    for j in tqdm(range(args.n), desc="episodes", unit="ep", disable=None):
-        ep = questions.sim_episode(args.split, args.seed, j, args.goal, args.noise)
-        name = ep.header["episode_id"]
-        if args.format == "mclog":
-            mclog.write_log(ep, out / f"{name}.jsonl")
-        elif args.format == "vpt":
-            formats.export_vpt(ep, out / f"{name}.jsonl")
-        else:
-            formats.export_minerl(ep, out / f"v4_{name}")
-    return f"wrote {args.n} {args.format} episodes to {out}"
+    # Written under a temporary name and renamed when complete: a killed run leaves nothing
+    # that reads as a finished folder.
+    with atomic_path(args.out, directory=True) as out:
+        for j in tqdm(range(args.n), desc="episodes", unit="ep", disable=None):
+            ep = questions.sim_episode(args.split, args.seed, j, args.goal, args.noise)
+            name = ep.header["episode_id"]
+            if args.format == "mclog":
+                mclog.write_log(ep, out / f"{name}.jsonl")
+            elif args.format == "vpt":
+                formats.export_vpt(ep, out / f"{name}.jsonl")
+            else:
+                formats.export_minerl(ep, out / f"v4_{name}")
+    return f"wrote {args.n} {args.format} episodes to {args.out}"
 
 
 def load_any(path: Path, source: str) -> mclog.Episode:
@@ -115,14 +117,14 @@ def _episodes(args: argparse.Namespace) -> Iterator[mclog.Episode]:
 def _questions(args: argparse.Namespace) -> str:
     rng = random.Random(args.seed)
     rows = (q for ep in _episodes(args) for q in questions.log_questions(ep, rng))
-    count = write_records(rows, args.out)
+    count = write_records(rows, args.out, inputs=[args.logs])
     return f"wrote {count} questions to {args.out} ({args.skipped} bad episodes skipped)"
 
 
 def _procedures(args: argparse.Namespace) -> str:
     dags = procedures.load_erfgc_dir(args.erfgc)
     rows = procedures.questions(dags, balance=args.balance, seed=args.seed)
-    count = write_records(rows, args.out)
+    count = write_records(rows, args.out, inputs=[args.erfgc, args.check])
     flagged = sum(1 for d in dags if d.backward_edges)
     message = f"wrote {count} questions from {len(dags)} plans to {args.out}"
     message += f" ({flagged} plans have backward edges)"
