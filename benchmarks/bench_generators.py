@@ -13,11 +13,11 @@ from collections.abc import Callable, Iterable
 
 import chess
 
-from data_gen.chess_game import ChessConfig
-from data_gen.chess_game import generate as generate_chess
+from data_gen.domains.chess import ChessConfig
+from data_gen.domains.chess import generate as generate_chess
+from data_gen.domains.shell import ShellConfig
+from data_gen.domains.shell import generate as generate_shell
 from data_gen.records import to_json_line
-from data_gen.shell_game import ShellConfig
-from data_gen.shell_game import generate as generate_shell
 
 
 def bare_loop(records: list[dict]) -> None:

@@ -15,11 +15,11 @@ import time
 
 import torch
 
-from data_gen.chess_game import ChessConfig
-from data_gen.chess_game import generate as chess_records
-from data_gen.prompts import task_messages
-from data_gen.shell_game import ShellConfig
-from data_gen.shell_game import generate as shell_records
+from data_gen.domain import task_messages
+from data_gen.domains.chess import ChessConfig
+from data_gen.domains.chess import generate as chess_records
+from data_gen.domains.shell import ShellConfig
+from data_gen.domains.shell import generate as shell_records
 from data_gen.tasks import select_examples
 from evals.backends import HFBackend
 

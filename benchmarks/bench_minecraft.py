@@ -12,8 +12,8 @@ import argparse
 import random
 import time
 
-from data_gen.minecraft import mclog, questions
-from data_gen.minecraft.sim import Simulator, episode
+from data_gen.domains.minecraft import mclog, questions
+from data_gen.domains.minecraft.sim import Simulator, episode
 
 
 def best(fn, repeats: int) -> float:

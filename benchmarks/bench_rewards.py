@@ -13,25 +13,30 @@ import argparse
 import random
 import time
 
-from data_gen.chess_game import ChessConfig
-from data_gen.chess_game import generate as chess_records
-from data_gen.shell_game import ShellConfig
-from data_gen.shell_game import generate as shell_records
-from data_gen.tasks import cut
-from rewards.functions import REWARD_FUNCS
-from rewards.trace import format_trace
+from data_gen.domain import get_domain, scorer_for
+from data_gen.domains.chess import ChessConfig
+from data_gen.domains.chess import generate as chess_records
+from data_gen.domains.shell import ShellConfig
+from data_gen.domains.shell import generate as shell_records
+from rewards.functions import REWARDS, reward_func
+
+REWARD_FUNCS = {name: reward_func(name, scorer_for) for name in REWARDS}
 
 BATCH = 256
 
 
 def chess_batch(rng: random.Random) -> tuple[list[str], dict]:
-    tasks = [cut("chess", r, 10) for r in chess_records(ChessConfig(actions=10), "test", 0, BATCH)]
+    tasks = [
+        get_domain("chess").cut(r, 10)
+        for r in chess_records(ChessConfig(actions=10), "test", 0, BATCH)
+    ]
     completions = []
     for task in tasks:
         # half right; the rest stop tracking part-way (a plausible wrong trace and answer)
         k = 10 if rng.random() < 0.5 else rng.randrange(10)
         states = task["states"][: k + 1] + [task["states"][k]] * (10 - k)
-        completions.append(format_trace("chess", task["actions"], states, states[-1]))
+        wrong = dict(task, states=states, target=states[-1])
+        completions.append(get_domain("chess").write_trace(wrong))
     return completions, _columns(tasks)
 
 
@@ -41,11 +46,15 @@ def _columns(tasks: list[dict]) -> dict:
 
 
 def shell_batch(rng: random.Random) -> tuple[list[str], dict]:
-    tasks = [cut("shell", r, 10) for r in shell_records(ShellConfig(actions=10), "test", 0, BATCH)]
+    tasks = [
+        get_domain("shell").cut(r, 10)
+        for r in shell_records(ShellConfig(actions=10), "test", 0, BATCH)
+    ]
     completions = []
     for task in tasks:
         states = [s if rng.random() < 0.9 else rng.randint(1, 3) for s in task["states"]]
-        completions.append(format_trace("shell", task["actions"], states, states[-1]))
+        wrong = dict(task, states=states, target=states[-1])
+        completions.append(get_domain("shell").write_trace(wrong))
     return completions, _columns(tasks)
 
 

@@ -32,24 +32,25 @@ def main() -> None:
     from transformers import AutoModelForCausalLM, AutoTokenizer, TrainerCallback
     from trl import GRPOConfig, GRPOTrainer, SFTConfig, SFTTrainer
 
-    from data_gen.prompts import training_prompt
-    from data_gen.shell_game import ShellConfig, generate
-    from data_gen.tasks import cut
-    from rewards.functions import REWARD_FUNCS
-    from rewards.trace import format_trace
+    from data_gen.domain import get_domain, scorer_for
+    from data_gen.domains.shell import ShellConfig, generate
+    from rewards.functions import REWARDS, reward_func
     from train.default_model import build_default_model
+
+    shell = get_domain("shell")
+    REWARD_FUNCS = {name: reward_func(name, scorer_for) for name in REWARDS}
 
     tmp = Path(tempfile.mkdtemp())
     model_dir = str(build_default_model(tmp / "model"))
     tok = AutoTokenizer.from_pretrained(model_dir)
     tasks = [
-        cut("shell", r, args.actions)
+        get_domain("shell").cut(r, args.actions)
         for r in generate(ShellConfig(actions=args.actions), "train", 0, 4096)
     ]
     rows = [
         {
-            "prompt": training_prompt(t),
-            "completion": format_trace("shell", t["actions"], t["states"], t["target"]),
+            "prompt": shell.training_prompt(t),
+            "completion": get_domain("shell").write_trace(t),
         }
         for t in tasks
     ]
@@ -126,7 +127,7 @@ def main() -> None:
     # --- GRPO ----------------------------------------------------------------------------------
     prompts = [
         {
-            "prompt": training_prompt(t),
+            "prompt": shell.training_prompt(t),
             "domain": "shell",
             "target": str(t["target"]),
             "actions": t["actions"],

@@ -12,7 +12,7 @@ data:
   records: 20000
 warm_start:  # stops once 70% of 128 fixed training tasks at 10 swaps are right
   steps: 1400
-  batch_size: 32
+  per_device_train_batch_size: 32
   learning_rate: 0.001
   actions: "1..10"
   stop_accuracy: 0.7
@@ -22,14 +22,14 @@ warm_start:  # stops once 70% of 128 fixed training tasks at 10 swaps are right
 grpo:  # on 10 swaps only: the groups where the warm start is unsure
   steps: 200
   learning_rate: 0.0003
-  per_device_batch_size: 64
+  per_device_train_batch_size: 64
   num_generations: 8
   max_completion_length: 150
   temperature: 1.0
   num_iterations: 2
   save_steps: 50
   actions: "10"
-lora: {r: 16, alpha: 32, target_modules: all-linear}
+lora: {r: 16, lora_alpha: 32, target_modules: all-linear}
 curriculum: {enabled: false}
 rewards:
   - {name: correctness, weight: 1.0}

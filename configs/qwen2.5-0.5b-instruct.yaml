@@ -15,7 +15,7 @@ warm_start: {enabled: false}
 grpo:
   steps: 500
   learning_rate: 0.00002
-  per_device_batch_size: 16
+  per_device_train_batch_size: 16
   gradient_accumulation_steps: 4
   num_generations: 8
   max_completion_length: 1024
@@ -26,7 +26,7 @@ grpo:
   gradient_checkpointing: true
   use_vllm: false  # true (with vllm installed) for much faster generation
   vllm_mode: colocate
-lora: {r: 16, alpha: 32, dropout: 0.05, target_modules: all-linear}
+lora: {r: 16, lora_alpha: 32, lora_dropout: 0.05, target_modules: all-linear}
 curriculum:
   levels: ["1..5", "4..10", "8..15", "12..20"]
 rewards:

@@ -6,11 +6,11 @@ model:
 data:
   tasks: [{domain: shell}]
   records: 2000
-warm_start: {steps: 20, batch_size: 16, learning_rate: 0.003, actions: "1..3"}
+warm_start: {steps: 20, per_device_train_batch_size: 16, learning_rate: 0.003, actions: "1..3"}
 grpo:
   steps: 4
   learning_rate: 0.001
-  per_device_batch_size: 8
+  per_device_train_batch_size: 8
   num_generations: 4
   max_completion_length: 48
   save_steps: 2

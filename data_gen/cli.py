@@ -4,24 +4,17 @@ questions over logs and procedure graphs."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import signal
 import sys
 from collections.abc import Sequence
 
 from tqdm import tqdm
 
-from data_gen.config import ConfigError, add_arguments, from_namespace
-from data_gen.minecraft.commands import add_commands
-from data_gen.records import FORMATS, DataError, infer_format, write_records
-from data_gen.registry import DOMAINS
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse, but a usage error is a single line on stderr (exit code 2)."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
+from common.cli import OneLineParser, exit_on_signals
+from common.config import add_arguments, from_namespace
+from common.errors import ConfigError, DataError
+from data_gen import procedures
+from data_gen.domain import domains, get_domain
+from data_gen.records import FORMATS, infer_format, write_records
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,7 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(
         dest="domain", required=True, metavar="DOMAIN", parser_class=OneLineParser
     )
-    for name, domain in DOMAINS.items():
+    for name, domain in domains().items():
         p = sub.add_parser(name, help=f"{name} records")
         p.add_argument("--split", choices=("train", "test"), required=True)
         p.add_argument("--n", type=int, required=True, help="number of records")
@@ -43,13 +36,15 @@ def build_parser() -> argparse.ArgumentParser:
         )
         add_arguments(p, domain.config_cls)
         p.set_defaults(handler=_records)
-    add_commands(sub)
+    for domain in domains().values():
+        domain.add_commands(sub)
+    procedures.add_commands(sub)
     return parser
 
 
 def _records(args: argparse.Namespace) -> str:
     """Records of one split of a MET-Bench domain (chess, shell, minecraft)."""
-    domain = DOMAINS[args.domain]
+    domain = get_domain(args.domain)
     if args.n < 1:
         raise ConfigError(f"--n must be at least 1, got {args.n}")
     config = from_namespace(domain.config_cls, args)
@@ -58,21 +53,8 @@ def _records(args: argparse.Namespace) -> str:
     progress = tqdm(
         records, total=args.n, desc=f"{args.domain}/{args.split}", unit="rec", disable=None
     )
-    inputs = [
-        getattr(config, f.name) for f in dataclasses.fields(config) if f.metadata.get("input")
-    ]
-    count = write_records(progress, args.out, args.format, inputs=inputs)
+    count = write_records(progress, args.out, args.format, inputs=domain.input_paths(config))
     return f"wrote {count} {args.domain} records to {args.out}"
-
-
-def exit_on_signals() -> None:
-    """SIGTERM and SIGHUP end the run like Ctrl-C, so temporary outputs are removed."""
-
-    def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, interrupt)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -11,19 +11,15 @@ import base64
 import hashlib
 import json
 import os
-import shutil
-import tempfile
 from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from common.errors import DataError
+from common.files import atomic_path
+
 DATA_URL = "data:image/png;base64,"
 FORMATS = ("jsonl", "parquet", "dataset")
-
-
-class DataError(ValueError):
-    """A missing, unreadable or corrupt input; the message names the file (and line)."""
 
 
 def fingerprint(value: Any) -> str:
@@ -74,8 +70,6 @@ def to_json_line(record: dict) -> str:
 
 
 _SUFFIX_FORMATS = {".jsonl": "jsonl", ".json": "jsonl", ".parquet": "parquet", "": "dataset"}
-# Written into every folder output; only a folder holding it may be replaced.
-OUTPUT_MARKER = ".statetrack-output"
 
 
 def infer_format(path: str | os.PathLike, fmt: str | None = None) -> str:
@@ -94,82 +88,6 @@ def infer_format(path: str | os.PathLike, fmt: str | None = None) -> str:
             "change the suffix or the format"
         )
     return implied
-
-
-def _inside(path: Path, folder: Path) -> bool:
-    return path == folder or folder in path.parents
-
-
-def check_output(
-    path: str | os.PathLike, inputs: Iterable[str | os.PathLike] = (), directory: bool = False
-) -> Path:
-    """Refuse an output that would destroy what this tool did not write: an input (or a
-    folder holding one, or a path inside an input folder), a folder for a file output, or a
-    non-empty folder without the output marker."""
-    target = Path(path).resolve()
-    for item in inputs:
-        source = Path(item).resolve()
-        if _inside(target, source) or _inside(source, target):
-            raise DataError(f"output {path} would overwrite the input {item}; choose another path")
-    if target.is_dir() and not target.is_symlink():
-        if not directory:
-            raise DataError(f"output {path} is a folder; give a file path")
-        if any(target.iterdir()) and not (target / OUTPUT_MARKER).exists():
-            raise DataError(
-                f"output folder {path} is not empty and was not written by this tool; "
-                "choose a new or empty folder"
-            )
-    elif target.exists() and directory:
-        raise DataError(f"output {path} is a file; a folder output needs a new path")
-    return target
-
-
-@contextmanager
-def atomic_path(
-    path: str | os.PathLike,
-    directory: bool = False,
-    inputs: Iterable[str | os.PathLike] = (),
-) -> Iterator[Path]:
-    """Yield a temporary sibling of `path`; it replaces `path` only if the block succeeds.
-
-    A folder output gets the output marker; an existing folder is replaced only when it
-    holds one (see `check_output`). The temporary file or folder is removed on every exit
-    path, signals turned into exceptions included."""
-    target = Path(path)
-    check_output(target, inputs, directory)
-    parent = target.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DataError(f"cannot create output folder {parent}: {exc.strerror}") from None
-    if not os.access(parent, os.W_OK):
-        raise DataError(f"output folder {parent} is not writable")
-    if directory:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
-    else:
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent)
-        os.close(fd)
-        tmp = Path(name)
-    try:
-        yield tmp
-        if directory:
-            (tmp / OUTPUT_MARKER).touch()
-            check_output(target, inputs, directory)  # the folder may have changed meanwhile
-            if target.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=parent))
-                os.replace(target, old / "x")
-                os.replace(tmp, target)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.replace(tmp, target)
-        else:
-            os.replace(tmp, target)
-    except BaseException:
-        if tmp.is_dir():
-            shutil.rmtree(tmp, ignore_errors=True)
-        else:
-            tmp.unlink(missing_ok=True)
-        raise
 
 
 def _hf_dataset(records: list[dict]):

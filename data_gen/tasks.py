@@ -2,68 +2,37 @@
 
 from __future__ import annotations
 
-import json
 import random
 import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
-from data_gen.config import ConfigError
-from data_gen.records import DataError, fingerprint
+from common.errors import ConfigError, DataError
+from data_gen.domain import Domain, get_domain
 
 MAX_TASK_ACTIONS = 100
 
 
-def task_fingerprint(domain: str, record: dict, n: int | None = None) -> str:
-    """Official fingerprint: [initial, actions[:N]] (chess/shell) or the parsed Minecraft row."""
-    if domain == "minecraft":
-        return fingerprint(
-            [
-                json.loads(record["initial_state"]),
-                record["action"],
-                [json.loads(c) for c in record["candidate_states"]],
-            ]
-        )
-    return fingerprint([record["initial_state"], list(record["actions"][:n])])
-
-
-def cut(domain: str, record: dict, n: int | None = None, where: str = "record") -> dict:
-    """The task for the first N actions: target = states[N]; final_state is dropped."""
-    if domain == "minecraft":
-        return dict(record, domain=domain, target=record["correct_choice"])
-    if len(record["actions"]) < n or len(record["states"]) <= n:
-        raise DataError(f"{where}: trajectory shorter than {n} actions")
-    task = dict(
-        record,
-        domain=domain,
-        actions=list(record["actions"][:n]),
-        states=list(record["states"][: n + 1]),
-        target=record["states"][n],
-        n_actions=n,
-    )
-    task.pop("final_state", None)
-    if record.get("image_actions") is not None:
-        task["image_actions"] = list(record["image_actions"][:n])
-    return task
-
-
 def select_examples(
-    records: Iterable[dict], domain: str, limit: int = 500, actions: int | None = 10
+    records: Iterable[dict], domain: str | Domain, limit: int = 500, actions: int | None = 10
 ) -> list[dict]:
     """The official selection: in source order, the first row of each unique fingerprint."""
+    spec = get_domain(domain)
     seen: set[str] = set()
     selected = []
     for index, record in enumerate(records):
-        key = task_fingerprint(domain, record, actions)
+        if not isinstance(record, dict):
+            raise DataError(f"test row {index}: expected a record (an object)")
+        key = spec.fingerprint(record, actions)
         if key in seen:
             continue
-        task = cut(domain, record, actions, where=f"test row {index}")
+        task = spec.cut(record, actions, where=f"test row {index}")
         seen.add(key)
         task.update(source_row=index, fingerprint=key)
         selected.append(task)
         if len(selected) == limit:
             return selected
-    raise DataError(f"requested {limit} unique {domain} examples; only found {len(selected)}")
+    raise DataError(f"requested {limit} unique {spec.name} examples; only found {len(selected)}")
 
 
 @dataclass(frozen=True)
@@ -106,18 +75,19 @@ class ActionCounts:
 
 def training_tasks(
     records: Iterable[dict],
-    domain: str,
+    domain: str | Domain,
     counts: ActionCounts,
     seed: int = 0,
     exclude: frozenset[str] | set[str] = frozenset(),
 ) -> Iterator[dict]:
     """One task per record with N drawn from `counts`; tasks whose fingerprint is in
     `exclude` (the held-out test fingerprints) are dropped, so test inputs never leak."""
+    spec = get_domain(domain)
     for index, record in enumerate(records):
         n = counts.sample(random.Random(f"counts/{seed}/{index}"))
-        key = task_fingerprint(domain, record, n)
+        key = spec.fingerprint(record, n)
         if key in exclude:
             continue
-        task = cut(domain, record, n, where=f"train row {index}")
+        task = spec.cut(record, n, where=f"train row {index}")
         task["fingerprint"] = key
         yield task

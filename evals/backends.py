@@ -20,7 +20,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 from urllib.parse import urlsplit
 
-from data_gen.config import ConfigError
+from common.errors import ConfigError
 from rewards.metbench import FINAL_ANSWER
 
 Prompt = str | list[dict]

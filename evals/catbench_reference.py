@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import csv
 import json
-import re
 from pathlib import Path
 
-from data_gen.records import DataError
+from common.errors import DataError
+from common.text import text_key
 
 
 def _key(title: str, pair: list[int], question_type: str) -> tuple:
-    return re.sub(r"[^a-z0-9]", "", title.lower()), tuple(pair), question_type
+    return text_key(title), tuple(pair), question_type
 
 
 def _response(answer: str, why: str) -> str:

@@ -7,11 +7,12 @@ not in the dumps; they follow the layout with the instruction and answer request
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from tqdm import tqdm
 
-from data_gen.config import ConfigError
+from common.errors import ConfigError
 from data_gen.records import fingerprint, read_records
 from rewards.catbench import SETTINGS, score_responses
 
@@ -31,6 +32,18 @@ _NL_AE = (
     "Format your answer as follows:\n\nAnswer 1: yes/no\nAnswer 2: your answer in one sentence\n\n"
 )
 PROMPT_KEYS = {"A": "basic_binary", "A+E": "basic_binary_explain", "E+A": "explain_binary"}
+
+
+@dataclass
+class CatbenchOptions:
+    """What `evals catbench run` evaluates; the training eval hook builds the same object."""
+
+    questions: str
+    setting: str = "A+E"
+    nl: bool = False
+    limit: int = 0  # first N questions (0 = all)
+    batch_size: int = 16
+    resume: bool = False
 
 
 def catbench_prompt(question: dict, setting: str = "A+E", nl: bool = False) -> str:
@@ -77,26 +90,26 @@ def load_questions(spec: str) -> list[dict]:
     return rows
 
 
-def run(args: Any, make_backend: Any, rundir: Any) -> int:
-    questions = load_questions(args.questions)[: args.limit or None]
+def run(options: CatbenchOptions, make_backend: Any, rundir: Any) -> int:
+    questions = load_questions(options.questions)[: options.limit or None]
     backend = make_backend()
-    setting = args.setting
+    setting = options.setting
     name = f"catbench-{setting}.jsonl"
-    previous = rundir.compact(name) if args.resume else {}
+    previous = rundir.compact(name) if options.resume else {}
     rows = list(previous.values())
     pending = []
     for index, question in enumerate(questions):
         example_id, key = question_id(index, question)
         if example_id not in previous:
             pending.append(dict(question, example_id=example_id, fingerprint=key))
-    step = max(1, args.batch_size * 4)
-    prompt_key = PROMPT_KEYS[setting] + ("_nl" if args.nl else "")
+    step = max(1, options.batch_size * 4)
+    prompt_key = PROMPT_KEYS[setting] + ("_nl" if options.nl else "")
     with tqdm(
         total=len(questions), initial=len(rows), desc=f"catbench/{setting}", unit="q", disable=None
     ) as bar:
         for start in range(0, len(pending), step):
             chunk = pending[start : start + step]
-            prompts = [catbench_prompt(q, setting, args.nl) for q in chunk]
+            prompts = [catbench_prompt(q, setting, options.nl) for q in chunk]
             outputs = backend.generate(prompts)
             new = [
                 dict(q, setting=setting, prompt_key=prompt_key, model_input=p) | out

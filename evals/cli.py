@@ -6,13 +6,14 @@ metbench run | score     catbench run | score | reference     report DIR [DIR ..
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
 
-from data_gen.cli import OneLineParser, exit_on_signals
-from data_gen.config import ConfigError
-from data_gen.records import DataError, read_records, write_records
+from common.cli import OneLineParser, exit_on_signals
+from common.errors import ConfigError, DataError
+from data_gen.records import read_records, write_records
 from rewards import catbench, metbench
 
 
@@ -24,8 +25,13 @@ def _last_per_example(rows) -> list[dict]:
 
 
 def metbench_score(args: argparse.Namespace) -> int:
+    from data_gen.domain import get_domain
+
     rows = _last_per_example(read_records(args.file))
-    print(json.dumps(metbench.summarize(rows), indent=2))
+    names = sorted({str(r.get("domain")) for r in rows})
+    if len(names) != 1:
+        raise DataError(f"{args.file}: expected the rows of one domain, found {names}")
+    print(json.dumps(metbench.summarize(rows, get_domain(names[0]).scorer), indent=2))
     return 0
 
 
@@ -142,7 +148,12 @@ def make_backend(args: argparse.Namespace):
 _NOT_CONFIG = ("resume", "output", "bench", "command", "func")
 
 
-def _run(args: argparse.Namespace, runner) -> int:
+def _options(cls: type, args: argparse.Namespace):
+    """The runner's typed options from the parsed arguments."""
+    return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
+
+
+def _run(args: argparse.Namespace, runner, options) -> int:
     from evals.rundir import RunDir, code_sha256
 
     _check_backend_options(args)
@@ -151,13 +162,14 @@ def _run(args: argparse.Namespace, runner) -> int:
     with RunDir(args.output) as rundir:
         rundir.check_config(config, args.resume)
         try:
-            return runner(args, lambda: make_backend(args), rundir)
+            return runner(options, lambda: make_backend(args), rundir)
         except KeyboardInterrupt:
             print("interrupted: finished rows are saved; rerun with --resume", file=sys.stderr)
             return 130
 
 
 def metbench_run(args: argparse.Namespace) -> int:
+    from data_gen.domain import domains
     from evals import metbench_run as runner
 
     if args.limit < 1 or not all(1 <= n <= 100 for n in args.actions):
@@ -165,8 +177,8 @@ def metbench_run(args: argparse.Namespace) -> int:
     data = {}
     for item in args.data or []:
         domain, sep, path = item.partition("=")
-        if not sep or domain not in runner.HUB:
-            raise ConfigError("--data takes DOMAIN=PATH with DOMAIN in chess, shell, minecraft")
+        if not sep or domain not in domains():
+            raise ConfigError(f"--data takes DOMAIN=PATH with DOMAIN in {', '.join(domains())}")
         data[domain] = path
     args.data = data
     if args.prompt == "training" and "image" in args.modalities:
@@ -175,7 +187,7 @@ def metbench_run(args: argparse.Namespace) -> int:
         raise ConfigError(
             "the hf backend runs text models; use --modalities text (images need --backend api)"
         )
-    return _run(args, runner.run)
+    return _run(args, runner.run, _options(runner.MetbenchOptions, args))
 
 
 def catbench_run(args: argparse.Namespace) -> int:
@@ -183,7 +195,7 @@ def catbench_run(args: argparse.Namespace) -> int:
 
     if args.nl and args.setting != "A+E":
         raise ConfigError("--nl is a variant of the A+E setting")
-    return _run(args, runner.run)
+    return _run(args, runner.run, _options(runner.CatbenchOptions, args))
 
 
 def report(args: argparse.Namespace) -> int:
@@ -195,6 +207,8 @@ def report(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from data_gen.domain import domains
+
     parser = OneLineParser(prog="python -m evals", description=__doc__)
     benches = parser.add_subparsers(dest="bench", required=True, parser_class=OneLineParser)
 
@@ -203,9 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p = met.add_parser("run", help="evaluate a model on MET-Bench")
     _backend_options(p)
-    p.add_argument(
-        "--domains", nargs="+", choices=("chess", "shell", "minecraft"), default=["chess", "shell"]
-    )
+    p.add_argument("--domains", nargs="+", choices=list(domains()), default=["chess", "shell"])
     p.add_argument("--modalities", nargs="+", choices=("text", "image"), default=["text"])
     p.add_argument(
         "--actions",

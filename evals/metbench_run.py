@@ -9,24 +9,18 @@ fingerprint, target `states[N]`.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
 from typing import Any
 
 from tqdm import tqdm
 
-from data_gen.config import ConfigError
-from data_gen.prompts import PAPER_STYLE, task_messages
+from common.errors import ConfigError
+from common.files import write_json
+from data_gen.domain import Domain, get_domain, task_messages
 from data_gen.records import normalise, read_records
-from data_gen.registry import get_domain
 from data_gen.tasks import select_examples
-from evals.rundir import write_json
 from rewards.metbench import summarize
 
-HUB = {
-    "chess": ("vanyacohen/MET-Bench-Chess", "904aa58057bf84e0521424f8578f1cae6e6a8ac6"),
-    "shell": ("vanyacohen/MET-Bench-Shell", "69dc45b9a0bbf57c3104fca0fc647669bdbf744a"),
-    "minecraft": ("vanyacohen/MET-Bench-Minecraft", "26a94db00630b8ba25f2b23e0db21feffe1f602a"),
-}
-RECORD_ACTIONS = 100  # generated test records have the official length, whatever N is asked
 ROW_FIELDS = (
     "domain",
     "modality",
@@ -39,61 +33,86 @@ ROW_FIELDS = (
 )
 
 
-def _generated(domain: str, seed: int, images: int, cap: int) -> Iterator[dict]:
-    spec = get_domain(domain)
-    options = {"actions": RECORD_ACTIONS, "images": images}
+@dataclass
+class MetbenchOptions:
+    """What `evals metbench run` evaluates; the training eval hook builds the same object."""
+
+    domains: list[str]
+    modalities: list[str] = field(default_factory=lambda: ["text"])
+    actions: list[int] = field(default_factory=lambda: [10])
+    limit: int = 500
+    limits: dict[str, int] = field(default_factory=dict)  # per-domain limits
+    prompt: str = "paper"
+    data: dict[str, str] = field(default_factory=dict)  # domain -> official-schema file
+    hub: bool = False
+    seed: int = 0
+    batch_size: int = 16
+    resume: bool = False
+
+
+@dataclass
+class Selection:
+    """The held-out examples of one domain at one number of actions."""
+
+    domain: Domain
+    actions: int | None
+    suffix: str  # "" or "@N" in file names
+    examples: list[dict]
+    manifest: dict
+
+
+def _generated(spec: Domain, seed: int, images: int, cap: int) -> Iterator[dict]:
+    # generated test records have the official length, whatever N is asked
+    options = {"actions": spec.record_actions, "images": images}
     config = spec.config(**{k: v for k, v in options.items() if spec.takes(k)})
     chunk = 500
     for start in range(0, cap, chunk):
         yield from spec.generate(config, "test", seed, min(chunk, cap - start), start)
 
 
-def _hub(domain: str) -> Iterator[dict]:
+def _hub(spec: Domain) -> Iterator[dict]:
     try:
         from datasets import Image, List, load_dataset
 
-        repo, revision = HUB[domain]
+        repo, revision = spec.hub
         dataset = load_dataset(repo, "full", split="test", revision=revision, streaming=True)
-        columns = (
-            {"image_actions": List(Image(decode=False))}
-            if domain != "minecraft"
-            else {
-                "image_initial_state": Image(decode=False),
-                "image_candidate_states": List(Image(decode=False)),
-            }
-        )
-        for name, feature in columns.items():
-            dataset = dataset.cast_column(name, feature)
+        for name, kind in spec.hub_image_columns:
+            image = Image(decode=False)
+            dataset = dataset.cast_column(name, List(image) if kind == "images" else image)
     except Exception as exc:  # no network, no access
-        raise ConfigError(f"cannot open the HF dataset for {domain}: {exc}") from None
+        raise ConfigError(f"cannot open the HF dataset for {spec.name}: {exc}") from None
     for row in dataset:
         yield normalise(dict(row))
 
 
 def source(
-    domain: str, data: dict[str, str], hub: bool, seed: int, images: int, limit: int
+    spec: Domain, data: dict[str, str], hub: bool, seed: int, images: int, limit: int
 ) -> tuple[Iterable[dict], dict]:
     """Records of the test split and a description of where they came from."""
-    if domain in data:
-        return read_records(data[domain]), {"dataset": data[domain], "revision": None}
+    if spec.name in data:
+        return read_records(data[spec.name]), {"dataset": data[spec.name], "revision": None}
     if hub:
-        repo, revision = HUB[domain]
-        return _hub(domain), {"dataset": repo, "revision": revision}
-    description = {"dataset": f"generated:{domain}", "revision": f"seed={seed}"}
-    return _generated(domain, seed, images, max(10_000, 50 * limit)), description
+        records = _hub(spec)  # a generator: fails on first use, so check the id here
+        if spec.hub is None:
+            raise ConfigError(f"{spec.name} has no hub dataset; use --data or the generated split")
+        repo, revision = spec.hub
+        return records, {"dataset": repo, "revision": revision}
+    description = {"dataset": f"generated:{spec.name}", "revision": f"seed={seed}"}
+    return _generated(spec, seed, images, max(10_000, 50 * limit)), description
 
 
-def run(args: Any, make_backend: Any, rundir: Any) -> int:
-    """Select every domain's examples first (bad input fails before the model loads)."""
-    counts = list(dict.fromkeys(args.actions))
-    plan = []
-    for domain in args.domains:
-        for n in [None] if domain == "minecraft" else counts:
+def plan(options: MetbenchOptions) -> list[Selection]:
+    """Every domain's held-out selection: what the runner scores and training excludes."""
+    counts = list(dict.fromkeys(options.actions))
+    selections = []
+    for name in options.domains:
+        spec = get_domain(name)
+        for n in counts if spec.has_actions else [None]:
             suffix = "" if n is None or len(counts) == 1 else f"@{n}"
-            images = n if (n and "image" in args.modalities) else 0
-            limit = args.limits.get(domain, args.limit)
-            records, where = source(domain, args.data, args.hub, args.seed, images, limit)
-            examples = select_examples(records, domain, limit, n)
+            images = n if (n and "image" in options.modalities) else 0
+            limit = options.limits.get(spec.name, options.limit)
+            records, where = source(spec, options.data, options.hub, options.seed, images, limit)
+            examples = select_examples(records, spec, limit, n)
             manifest = {
                 **where,
                 "split": "test",
@@ -102,56 +121,62 @@ def run(args: Any, make_backend: Any, rundir: Any) -> int:
                     {k: e[k] for k in ("example_id", "source_row", "fingerprint")} for e in examples
                 ],
             }
-            write_json(rundir.path / f"{domain}-selection{suffix}.json", manifest)
-            plan.append((domain, n, suffix, examples))
+            selections.append(Selection(spec, n, suffix, examples, manifest))
+    return selections
+
+
+def held_out_fingerprints(options: MetbenchOptions) -> set[str]:
+    """Fingerprints of every example a run with these options scores."""
+    return {e["fingerprint"] for s in plan(options) for e in s.examples}
+
+
+def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
+    """Select every domain's examples first (bad input fails before the model loads)."""
+    selections = plan(options)
+    for selection in selections:
+        name = f"{selection.domain.name}-selection{selection.suffix}.json"
+        write_json(rundir.path / name, selection.manifest)
     backend = make_backend()
     failed = False
-    for domain, n, suffix, examples in plan:
-        for modality in args.modalities:
-            failed |= _run_one(args, backend, rundir, domain, n, modality, suffix, examples)
+    for selection in selections:
+        for modality in options.modalities:
+            failed |= _run_one(options, backend, rundir, selection, modality)
     return 1 if failed else 0
 
 
-def _base_row(example: dict, domain: str, modality: str, style: str, n: int | None) -> dict:
-    row = {"domain": domain, "modality": modality, "prompt": style}
+def _base_row(example: dict, spec: Domain, modality: str, style: str, n: int | None) -> dict:
+    row = {"domain": spec.name, "modality": modality, "prompt": style}
     row.update({k: example[k] for k in ROW_FIELDS[3:]})
     if n is not None:
         row["n_actions"] = n
-    if example.get("n_shells"):
-        row["n_shells"] = example["n_shells"]
+    row.update({k: example[k] for k in spec.row_fields if example.get(k) is not None})
     return row
 
 
 def _run_one(
-    args: Any,
-    backend: Any,
-    rundir: Any,
-    domain: str,
-    n: int | None,
-    modality: str,
-    suffix: str,
-    examples: list[dict],
+    options: MetbenchOptions, backend: Any, rundir: Any, selection: Selection, modality: str
 ) -> bool:
-    style = PAPER_STYLE[domain] if args.prompt == "paper" else args.prompt
-    name = f"{domain}-{modality}{suffix}.jsonl"
-    previous = rundir.compact(name) if args.resume else {}
+    spec, n, examples = selection.domain, selection.actions, selection.examples
+    style = spec.paper_style if options.prompt == "paper" else options.prompt
+    name = f"{spec.name}-{modality}{selection.suffix}.jsonl"
+    previous = rundir.compact(name) if options.resume else {}
     pending = [e for e in examples if e["example_id"] not in previous]
     rows = list(previous.values())
-    key = f"{domain}/{modality}" + ("" if n is None else f"@{n}")
-    step = max(1, args.batch_size * 4)
+    key = f"{spec.name}/{modality}" + ("" if n is None else f"@{n}")
+    step = max(1, options.batch_size * 4)
     with tqdm(total=len(examples), initial=len(rows), desc=key, unit="ex", disable=None) as bar:
         for start in range(0, len(pending), step):
             chunk = pending[start : start + step]
-            prompts = [task_messages(e, domain, modality, style) for e in chunk]
+            prompts = [task_messages(e, spec, modality, style) for e in chunk]
             outputs = backend.generate(prompts)
             new = [
-                _base_row(e, domain, modality, style, n) | out
+                _base_row(e, spec, modality, style, n) | out
                 for e, out in zip(chunk, outputs, strict=True)
             ]
             rundir.append(name, new)
             rows.extend(new)
             bar.update(len(new))
-    summary = summarize(rows)
+    summary = summarize(rows, spec.scorer)
     summary.update(
         expected=len(examples),
         status="complete" if summary["completed"] == len(examples) else "incomplete",

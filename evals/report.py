@@ -12,7 +12,7 @@ import json
 import re
 from pathlib import Path
 
-from data_gen.records import DataError
+from common.errors import DataError
 
 _KEY = re.compile(r"^(?P<task>[^/]+/[^@]+)(?:@(?P<n>\d+))?$")
 

@@ -12,10 +12,11 @@ import json
 import os
 from pathlib import Path
 
-from data_gen.config import ConfigError
-from data_gen.records import DataError, atomic_path
+from common.config import config_changes
+from common.errors import ConfigError, DataError
+from common.files import atomic_path, write_json
 
-PACKAGES = ("data_gen", "rewards", "evals")
+PACKAGES = ("common", "data_gen", "rewards", "evals")
 
 
 def code_sha256() -> str:
@@ -24,11 +25,6 @@ def code_sha256() -> str:
     for path in sorted(p for pkg in PACKAGES for p in (root / pkg).glob("*.py")):
         digest.update(path.read_bytes())
     return digest.hexdigest()
-
-
-def write_json(path: Path, obj: object) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(obj, indent=2) + "\n")
 
 
 def _pid_alive(pid: int) -> bool:
@@ -76,11 +72,7 @@ class RunDir:
             stored = json.loads(path.read_text())
             if not resume:
                 raise ConfigError(f"{self.path} already holds a run; use a new folder or --resume")
-            changed = sorted(
-                k
-                for k in set(stored) | set(config)
-                if k != "code_sha256" and stored.get(k) != config.get(k)
-            )
+            changed = config_changes(stored, config, ["code_sha256"])
             if changed:
                 raise ConfigError(
                     f"--resume with a changed configuration ({', '.join(changed)}); "

@@ -13,6 +13,8 @@ import re
 from collections import defaultdict
 from collections.abc import Iterable
 
+from common.text import text_key
+
 SETTINGS = ("A", "A+E", "E+A")
 # The authors' prompt keys, as they appear in answer dumps.
 PROMPT_KEYS = {
@@ -119,7 +121,7 @@ def _prf(tp: int, predicted: int, gold: int) -> dict:
 
 def pair_key(row: dict) -> tuple:
     """Identifies a step pair of a plan; its before and after questions share it."""
-    plan = re.sub(r"[^a-z0-9]", "", str(row.get("title", "")).lower())
+    plan = text_key(row.get("title", ""))
     return (plan, tuple(row["step_pair_idx_asked_about"]), int(row["label"]), row.get("type"))
 
 

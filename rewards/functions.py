@@ -4,6 +4,9 @@ Each function has TRL's signature `f(prompts, completions, **columns) -> list[fl
 accepts standard (string) and conversational (message list) completions, reads per-example
 fields from dataset columns (and from a JSON `meta` column when present), and never raises:
 a row that cannot be scored gets 0.0 (correctness) or None (not applicable), and is logged.
+
+Which scorer a row gets is the caller's choice (`scorer_for`, e.g. by the row's domain), so
+this package needs no registry of domains.
 """
 
 from __future__ import annotations
@@ -16,13 +19,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
-from data_gen.config import ConfigError
+from common.errors import ConfigError
 from rewards import metbench
-from rewards.scorers import scorer_for
-from rewards.trace import trace_score
+from rewards.scorers import Scorer
 
 log = logging.getLogger(__name__)
 RewardFunc = Callable[..., list[float | None]]
+ScorerLookup = Callable[[dict], Scorer]
 
 
 def completion_text(completion: Any) -> str:
@@ -72,8 +75,58 @@ def _safe(value: float | None) -> float | None:
     return min(max(value, 0.0), 1.0) if math.isfinite(value) else 0.0
 
 
-def _reward(name: str, score: Callable[[str, dict], float | None], fallback: float | None):
-    warned = []
+def _correctness(text: str, row: dict, scorer: Scorer, partial: bool = False) -> float:
+    answer = scorer.parse(text, row)
+    if answer is None:
+        return 0.0
+    if len(set(scorer.answers(text, row))) > 1:
+        return 0.0  # several different answers: no credit for hedging
+    return scorer.partial(answer, row) if partial else float(scorer.correct(answer, row))
+
+
+def _format(text: str, row: dict, scorer: Scorer) -> float:
+    """1.0 when the response ends with exactly one well-formed answer."""
+    if scorer.parse(text, row) is None:
+        return 0.0
+    if not scorer.answer_line:
+        return 1.0 if len(scorer.answers(text, row)) == 1 else 0.0
+    if metbench.final_answer_count(text) != 1:
+        return 0.0
+    last = text.rstrip().splitlines()[-1] if text.strip() else ""
+    return 1.0 if metbench.FINAL_ANSWER.search(last) else 0.0
+
+
+def _trace(text: str, row: dict, scorer: Scorer) -> float | None:
+    if scorer.trace is None or not row.get("actions") or not row.get("states"):
+        return None
+    return scorer.trace(text, row)
+
+
+def _official(text: str, row: dict, scorer: Scorer) -> float:
+    """The benchmark's own per-example score (no anti-hedging rule): for logging."""
+    result = scorer.example_metrics(row, text)
+    return result["successes"] / result["trials"] if result["trials"] else 0.0
+
+
+def _parsed(text: str, row: dict, scorer: Scorer) -> float:
+    return float(scorer.parse(text, row) is not None)
+
+
+# name -> (score(text, row, scorer), value when the row cannot be scored)
+REWARDS: dict[str, tuple[Callable[[str, dict, Scorer], float | None], float | None]] = {
+    "correctness": (_correctness, 0.0),
+    "partial_credit": (lambda t, r, s: _correctness(t, r, s, partial=True), 0.0),
+    "trace": (_trace, None),
+    "format": (_format, 0.0),
+    "official_score": (_official, 0.0),
+    "parsed": (_parsed, 0.0),
+}
+
+
+def reward_func(name: str, scorer_for: ScorerLookup) -> RewardFunc:
+    """The TRL reward function `name`, scoring each row with `scorer_for(row)`."""
+    score, fallback = REWARDS[name]
+    warned: list[Exception] = []
 
     def reward(prompts: Sequence | None = None, completions: Sequence | None = None, **columns):
         completions = list(completions or [])
@@ -81,7 +134,7 @@ def _reward(name: str, score: Callable[[str, dict], float | None], fallback: flo
         out: list[float | None] = []
         for completion, row in zip(completions, rows, strict=True):
             try:
-                out.append(_safe(score(completion_text(completion), row)))
+                out.append(_safe(score(completion_text(completion), row, scorer_for(row))))
             except Exception as exc:  # a reward must never stop a training run
                 if len(warned) < 5:
                     warned.append(exc)
@@ -96,79 +149,21 @@ def _reward(name: str, score: Callable[[str, dict], float | None], fallback: flo
     return reward
 
 
-def _correctness(text: str, row: dict, partial: bool) -> float:
-    scorer = scorer_for(row)
-    answer = scorer.parse(text, row)
-    if answer is None:
-        return 0.0
-    if len(set(scorer.answers(text, row))) > 1:
-        return 0.0  # several different answers: no credit for hedging
-    return scorer.partial(answer, row) if partial else float(scorer.correct(answer, row))
-
-
-def _format(text: str, row: dict) -> float:
-    """1.0 when the response ends with exactly one well-formed answer line."""
-    scorer = scorer_for(row)
-    if scorer.parse(text, row) is None:
-        return 0.0
-    if row.get("scorer", row.get("domain")) == "catbench":
-        return 1.0 if len(scorer.answers(text, row)) == 1 else 0.0
-    if metbench.final_answer_count(text) != 1:
-        return 0.0
-    last = text.rstrip().splitlines()[-1] if text.strip() else ""
-    return 1.0 if metbench.FINAL_ANSWER.search(last) else 0.0
-
-
-def _trace(text: str, row: dict) -> float | None:
-    domain = row.get("domain")
-    actions, states = row.get("actions"), row.get("states")
-    if not actions or not states:
-        return None
-    return trace_score(domain, text, actions, states)
-
-
-def _official(text: str, row: dict) -> float:
-    """The benchmark's own per-example score (no anti-hedging rule): for logging."""
-    scorer = scorer_for(row)
-    answer = scorer.parse(text, row)
-    if answer is None:
-        return 0.0
-    return (
-        scorer.partial(answer, row)
-        if row.get("domain") == "chess"
-        else float(scorer.correct(answer, row))
-    )
-
-
-def _parsed(text: str, row: dict) -> float:
-    return float(scorer_for(row).parse(text, row) is not None)
-
-
-REWARD_FUNCS: dict[str, RewardFunc] = {
-    "correctness": _reward("correctness", lambda t, r: _correctness(t, r, False), 0.0),
-    "partial_credit": _reward("partial_credit", lambda t, r: _correctness(t, r, True), 0.0),
-    "trace": _reward("trace", _trace, None),
-    "format": _reward("format", _format, 0.0),
-    "official_score": _reward("official_score", _official, 0.0),
-    "parsed": _reward("parsed", _parsed, 0.0),
-}
-
-
 @dataclass
 class RewardSpec:
     name: str
     weight: float = 1.0
 
     def validate(self) -> None:
-        if self.name not in REWARD_FUNCS:
-            raise ConfigError(
-                f"unknown reward {self.name!r} (choose from {', '.join(REWARD_FUNCS)})"
-            )
+        if self.name not in REWARDS:
+            raise ConfigError(f"unknown reward {self.name!r} (choose from {', '.join(REWARDS)})")
         if not math.isfinite(self.weight):
             raise ConfigError(f"reward {self.name!r}: weight must be a finite number")
 
 
-def build_rewards(specs: Sequence[RewardSpec]) -> tuple[list[RewardFunc], list[float]]:
+def build_rewards(
+    specs: Sequence[RewardSpec], scorer_for: ScorerLookup
+) -> tuple[list[RewardFunc], list[float]]:
     """Reward functions and weights for GRPOConfig(reward_weights=...); weight 0 = a metric."""
     if not specs:
         raise ConfigError("at least one reward is needed")
@@ -176,4 +171,4 @@ def build_rewards(specs: Sequence[RewardSpec]) -> tuple[list[RewardFunc], list[f
         spec.validate()
     if all(spec.weight == 0 for spec in specs):
         raise ConfigError("every reward has weight 0: nothing to train on")
-    return [REWARD_FUNCS[s.name] for s in specs], [float(s.weight) for s in specs]
+    return [reward_func(s.name, scorer_for) for s in specs], [float(s.weight) for s in specs]

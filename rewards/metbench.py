@@ -261,13 +261,14 @@ def score_choice(target: object, response: object, maximum: int) -> dict:
 # --- Aggregation -----------------------------------------------------------------------------
 
 
-def aggregate(results: list[dict]) -> dict:
-    """The official summary over per-example results (MET-Bench `aggregate_scores`)."""
+def aggregate(results: list[dict], ci: str = "wilson") -> dict:
+    """The official summary over per-example results (MET-Bench `aggregate_scores`); `ci` is
+    "wilson" (choice tasks) or "clustered" (chess: the normal interval across examples)."""
     count = len(results)
     successes = sum(r["successes"] for r in results)
     trials = sum(r["trials"] for r in results)
     accuracy = successes / trials if trials > 0 else 0.0
-    is_chess = any(r["trials"] > 1 for r in results)
+    is_chess = ci == "clustered"
     if is_chess:
         lower, upper = clustered_interval((r["successes"], r["trials"]) for r in results)
     else:
@@ -308,6 +309,8 @@ def aggregate(results: list[dict]) -> dict:
             changed_square_successes=changed,
             changed_square_trials=changed_trials,
         )
+    if results and "partial" in results[0]:
+        summary["partial_credit"] = sum(r["partial"] for r in results) / count
     if results and "legal_board" in results[0]:
         legal = sum(r.get("legal_board", 0) for r in results)
         summary.update(
@@ -320,22 +323,11 @@ def aggregate(results: list[dict]) -> dict:
     return summary
 
 
-def score_row(row: dict) -> dict:
-    """Score one row of the official response schema by its domain."""
-    domain = row["domain"]
-    if domain == "chess":
-        return score_chess(row["target"], row.get("response"), row.get("initial_state"))
-    if domain == "shell":
-        return score_choice(row["target"], row.get("response"), row.get("n_shells", 3))
-    if domain == "minecraft":
-        return score_choice(row["target"], row.get("response"), 4)
-    raise TargetError(f"unknown MET-Bench domain {domain!r}")
-
-
-def summarize(rows: list[dict]) -> dict:
-    """Summary of response rows: rows with an `error` are excluded, not counted wrong."""
+def summarize(rows: list[dict], scorer) -> dict:
+    """Summary of one task's response rows (`scorer`: a `rewards.scorers.Scorer`). Rows with
+    an `error` are excluded, not counted wrong."""
     good = [r for r in rows if not r.get("error")]
-    summary = aggregate([score_row(r) for r in good])
+    summary = aggregate([scorer.example_metrics(r, r.get("response")) for r in good], scorer.ci)
     summary.update(
         completed=len(good),
         errors=len(rows) - len(good),

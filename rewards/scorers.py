@@ -2,7 +2,10 @@
 
 A scorer parses a response into an answer, says whether it is right (and how right, for partial
 credit), whether the response answers more than once with different answers (a reward-hacking
-pattern that earns no correctness reward), and whether it has the strict answer format.
+pattern that earns no correctness reward), gives the benchmark's own per-example metrics and
+the interval method of its summary, and checks a step-by-step trace where its task has one.
+Domains build theirs from these pieces; `SCORERS` holds the generic answer types that rows
+name in their `scorer` field.
 """
 
 from __future__ import annotations
@@ -10,9 +13,8 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
-from data_gen.config import ConfigError
 from rewards import catbench, inventory, metbench
 
 
@@ -22,9 +24,25 @@ class Scorer:
     partial: Callable[[Any, dict], float]  # credit in [0, 1] for a parsed answer
     correct: Callable[[Any, dict], bool]
     answers: Callable[[str, dict], list]  # every answer the response commits to
+    # official per-example metrics of a row and its response (successes, trials, ...);
+    # None: one trial, a success when the parsed answer is correct
+    metrics: Callable[[dict, object], dict] | None = None
+    ci: Literal["wilson", "clustered"] = "wilson"  # 95% interval of the summary
+    trace: Callable[[str, dict], float | None] | None = None  # share of trace steps right
+    answer_line: bool = True  # the strict format is one FINAL ANSWER line, last
+
+    def example_metrics(self, row: dict, response: object) -> dict:
+        if self.metrics is not None:
+            return self.metrics(row, response)
+        answer = self.parse(str(response), row) if response else None
+        return {
+            "invalid_pred": int(answer is None),
+            "successes": int(answer is not None and bool(self.correct(answer, row))),
+            "trials": 1,
+        }
 
 
-def _final_line_answers(text: str, parse_one: Callable[[str], Any]) -> list:
+def final_line_answers(text: str, parse_one: Callable[[str], Any]) -> list:
     """The answers after each FINAL ANSWER marker (up to the next marker or line end); empty
     when there are fewer than two distinct answer texts, as then nobody is hedging."""
     tails = metbench.final_answer_tails(text)
@@ -38,7 +56,7 @@ def _final_line_answers(text: str, parse_one: Callable[[str], Any]) -> list:
     return out
 
 
-# chess
+# chess (MET-Bench FEN answers)
 def _chess_parse(text: str, row: dict) -> str | None:
     fen = metbench.parse_chess_fen(text)
     return None if fen is None else metbench.squares(fen)
@@ -53,16 +71,24 @@ def _chess_partial(answer: str, row: dict) -> float:
     return sum(a == b for a, b in zip(answer, target, strict=True)) / 64
 
 
-CHESS = Scorer(
-    parse=_chess_parse,
-    partial=_chess_partial,
-    correct=lambda answer, row: answer == _chess_target(row),
-    answers=lambda text, row: [metbench.squares(f) for f in metbench.final_answer_fens(text)],
-)
+def chess_scorer(trace: Callable[[str, dict], float | None] | None = None) -> Scorer:
+    return Scorer(
+        parse=_chess_parse,
+        partial=_chess_partial,
+        correct=lambda answer, row: answer == _chess_target(row),
+        answers=lambda text, row: [metbench.squares(f) for f in metbench.final_answer_fens(text)],
+        metrics=lambda row, response: metbench.score_chess(
+            row["target"], response, row.get("initial_state")
+        ),
+        ci="clustered",
+        trace=trace,
+    )
 
 
 # multiple choice (shell, MET-Bench Minecraft)
-def _choice(maximum: Callable[[dict], int]) -> Scorer:
+def choice_scorer(
+    maximum: Callable[[dict], int], trace: Callable[[str, dict], float | None] | None = None
+) -> Scorer:
     def parse(text: str, row: dict) -> int | None:
         return metbench.parse_choice(text, maximum(row))
 
@@ -73,7 +99,9 @@ def _choice(maximum: Callable[[dict], int]) -> Scorer:
         parse=parse,
         partial=lambda answer, row: float(correct(answer, row)),
         correct=correct,
-        answers=lambda text, row: _final_line_answers(text, lambda t: parse(t, row)),
+        answers=lambda text, row: final_line_answers(text, lambda t: parse(t, row)),
+        metrics=lambda row, response: metbench.score_choice(row["target"], response, maximum(row)),
+        trace=trace,
     )
 
 
@@ -96,6 +124,7 @@ CATBENCH = Scorer(
     partial=lambda answer, row: float(_cat_correct(answer, row)),
     correct=_cat_correct,
     answers=_cat_answers,
+    answer_line=False,
 )
 
 
@@ -109,30 +138,14 @@ INVENTORY = Scorer(
     partial=lambda answer, row: inventory.inventory_partial(_inventory_target(row), answer),
     correct=lambda answer, row: answer == _inventory_target(row),
     answers=lambda text, row: [
-        json.dumps(a, sort_keys=True) for a in _final_line_answers(text, inventory.parse_inventory)
+        json.dumps(a, sort_keys=True) for a in final_line_answers(text, inventory.parse_inventory)
     ],
 )
 COUNT = Scorer(
     parse=lambda text, row: inventory.parse_count(text),
     partial=lambda answer, row: inventory.count_partial(int(row["target"]), answer),
     correct=lambda answer, row: answer == int(row["target"]),
-    answers=lambda text, row: _final_line_answers(text, inventory.parse_count),
+    answers=lambda text, row: final_line_answers(text, inventory.parse_count),
 )
 
-SCORERS: dict[str, Scorer] = {
-    "chess": CHESS,
-    "shell": _choice(lambda row: int(row.get("n_shells") or 3)),
-    "minecraft": _choice(lambda row: 4),
-    "catbench": CATBENCH,
-    "inventory": INVENTORY,
-    "count": COUNT,
-}
-
-
-def scorer_for(row: dict) -> Scorer:
-    """The row's `scorer` if it names one, else its `domain`."""
-    name = row.get("scorer") or row.get("domain")
-    try:
-        return SCORERS[name]
-    except KeyError:
-        raise ConfigError(f"no scorer for {name!r} (known: {', '.join(sorted(SCORERS))})") from None
+SCORERS: dict[str, Scorer] = {"catbench": CATBENCH, "inventory": INVENTORY, "count": COUNT}

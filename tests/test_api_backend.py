@@ -132,7 +132,7 @@ def test_api_run_scores_exactly_what_the_server_answered(server, tmp_path):
     assert proc.returncode == 0, proc.stderr
     rows = _rows(out)
     assert len(rows) == 40
-    from data_gen.prompts import task_messages
+    from data_gen.domain import task_messages
 
     # every row holds the server's answer to exactly that prompt
     selection = json.loads((out / "shell-selection.json").read_text())["examples"]
@@ -178,7 +178,7 @@ def test_unauthorised_stops_the_run_with_aborted_rows(server, tmp_path):
 
 
 def test_missing_key_and_bad_url_are_config_errors(monkeypatch):
-    from data_gen.config import ConfigError
+    from common.errors import ConfigError
 
     monkeypatch.delenv("NO_SUCH_KEY", raising=False)
     with pytest.raises(ConfigError, match="NO_SUCH_KEY"):

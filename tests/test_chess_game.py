@@ -6,7 +6,8 @@ import chess
 import chess.pgn
 import pytest
 
-from data_gen.chess_game import (
+from common.errors import ConfigError
+from data_gen.domains.chess import (
     ChessConfig,
     FenTracker,
     choose_move,
@@ -14,7 +15,6 @@ from data_gen.chess_game import (
     pgn_split,
     read_pgn_games,
 )
-from data_gen.config import ConfigError
 
 
 def assert_replays(record: dict) -> None:
@@ -170,7 +170,7 @@ def test_malformed_pgn_raises_config_error(tmp_path):
     [{"actions": 0}, {"actions": 1001}, {"images": 5, "actions": 4}, {"policy": "greedy"}],
 )
 def test_bad_config_values_are_rejected(kwargs):
-    from data_gen.config import from_dict
+    from common.config import from_dict
 
     with pytest.raises(ConfigError):
         from_dict(ChessConfig, kwargs)

@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from data_gen.domain import get_domain
 from data_gen.records import read_records
 from evals.cli import main
 from rewards.metbench import summarize
@@ -169,7 +170,10 @@ def test_killed_run_resumes_with_exactly_one_row_per_example(tiny_model, tmp_pat
     assert sorted(ids) == sorted(e["example_id"] for e in selection["examples"])
     summary = json.loads((out / "summary.json").read_text())["shell/text@3"]
     assert summary["count"] == 60 and summary["status"] == "complete"
-    assert summary == summarize(rows) | {"expected": 60, "status": "complete"}
+    assert summary == summarize(rows, get_domain("shell").scorer) | {
+        "expected": 60,
+        "status": "complete",
+    }
 
 
 @pytest.mark.parametrize(
@@ -211,8 +215,8 @@ def test_bad_model_and_bad_options_are_one_line_errors(tmp_path, capsys):
 
 
 def test_local_official_files_load_through_data_option(tiny_model, tmp_path):
+    from data_gen.domains.shell import ShellConfig, generate
     from data_gen.records import write_records
-    from data_gen.shell_game import ShellConfig, generate
 
     path = tmp_path / "shell-full-test.parquet"
     write_records(generate(ShellConfig(), "test", 9, 30), path)

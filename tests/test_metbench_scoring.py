@@ -9,6 +9,7 @@ import chess
 import pytest
 from statsmodels.stats.proportion import proportion_confint
 
+from data_gen.domain import get_domain
 from rewards.metbench import TargetError, aggregate, score_chess, score_choice, summarize
 from rewards.stats import clustered_interval, wilson_half_width, wilson_interval
 
@@ -76,13 +77,16 @@ def test_targets_the_official_scorer_refuses_raise():
         score_choice(4, "FINAL ANSWER: 1", 3)
 
 
+SHELL = get_domain("shell").scorer
+
+
 def test_aggregate_chess_summary_keys_and_values():
     rows = [
         score_chess(E4, f"FINAL ANSWER: {E4}", chess.STARTING_FEN),
         score_chess(E4, f"FINAL ANSWER: {chess.STARTING_FEN}", chess.STARTING_FEN),
         score_chess(E4, "nothing", chess.STARTING_FEN),
     ]
-    summary = aggregate(rows)
+    summary = aggregate(rows, "clustered")
     assert summary["count"] == 3 and summary["invalid_pred_count"] == 1
     assert summary["accuracy"] == (64 + 62 + 0) / 192
     assert summary["accuracy_ci_method"] == "normal_across_examples"
@@ -126,7 +130,7 @@ def test_error_rows_are_excluded_not_counted_wrong():
         {"domain": "shell", "target": 2, "error": "Timeout"},
         {"domain": "shell", "target": 3, "response": "FINAL ANSWER: 3", "finish_reason": "length"},
     ]
-    summary = summarize(rows)
+    summary = summarize(rows, SHELL)
     assert summary["accuracy"] == 1.0 and summary["count"] == 2
     assert (summary["completed"], summary["errors"], summary["truncated"]) == (2, 1, 1)
 
@@ -168,7 +172,7 @@ def test_score_cli_keeps_the_last_row_per_example(tmp_path):
     )
     summary = json.loads(proc.stdout)
     assert summary["count"] == 2 and summary["accuracy"] == 0.5 and summary["errors"] == 0
-    assert summary == summarize([rows[1], rows[2]])
+    assert summary == summarize([rows[1], rows[2]], SHELL)
 
 
 @pytest.mark.parametrize(

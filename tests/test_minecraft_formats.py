@@ -6,11 +6,11 @@ import json
 import numpy as np
 import pytest
 
+from common.errors import DataError
 from data_gen.cli import main
-from data_gen.minecraft import formats, mclog
-from data_gen.minecraft.formats import EQUIP_TYPES
-from data_gen.minecraft.questions import sim_episode
-from data_gen.records import DataError
+from data_gen.domains.minecraft import formats, mclog
+from data_gen.domains.minecraft.formats import EQUIP_TYPES
+from data_gen.domains.minecraft.questions import sim_episode
 
 EPISODES = [sim_episode("train", 0, j, None, 0.2) for j in range(25)]
 

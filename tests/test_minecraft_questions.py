@@ -6,13 +6,12 @@ import random
 
 import pytest
 
-from data_gen.minecraft import mclog, questions
-from data_gen.minecraft.questions import sim_episode, state_json
-from data_gen.minecraft.sim import OFFSETS, facing, norm_yaw
-from data_gen.minecraft_game import MinecraftConfig, generate
-from data_gen.prompts import task_messages
-from data_gen.tasks import select_examples, task_fingerprint
-from rewards.scorers import scorer_for
+from data_gen.domain import get_domain, scorer_for, task_messages
+from data_gen.domains.minecraft import mclog, questions
+from data_gen.domains.minecraft.domain import MinecraftConfig, generate
+from data_gen.domains.minecraft.questions import sim_episode, state_json
+from data_gen.domains.minecraft.sim import OFFSETS, facing, norm_yaw
+from data_gen.tasks import select_examples
 
 
 def metbench_generate(split: str, seed: int, n: int) -> list[dict]:
@@ -48,8 +47,8 @@ def test_rows_are_deterministic_and_the_answer_position_is_shuffled():
 
 
 def test_train_and_test_rows_share_no_fingerprint():
-    train = {task_fingerprint("minecraft", r) for r in metbench_generate("train", 0, 500)}
-    test = {task_fingerprint("minecraft", r) for r in ROWS}
+    train = {get_domain("minecraft").fingerprint(r) for r in metbench_generate("train", 0, 500)}
+    test = {get_domain("minecraft").fingerprint(r) for r in ROWS}
     assert not train & test  # episodes spawn at seeded positions, so even first steps differ
 
 

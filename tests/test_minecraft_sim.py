@@ -4,10 +4,11 @@ import json
 
 import pytest
 
-from data_gen.minecraft import mclog
-from data_gen.minecraft.questions import sim_episode
-from data_gen.minecraft.recipes import DURABILITY, requirements
-from data_gen.minecraft.sim import (
+from common.errors import DataError
+from data_gen.domains.minecraft import mclog
+from data_gen.domains.minecraft.questions import sim_episode
+from data_gen.domains.minecraft.recipes import DURABILITY, requirements
+from data_gen.domains.minecraft.sim import (
     GOALS,
     Simulator,
     craft,
@@ -19,7 +20,6 @@ from data_gen.minecraft.sim import (
     smelt,
     turn,
 )
-from data_gen.records import DataError
 
 
 def near(sim: Simulator, block: str) -> None:

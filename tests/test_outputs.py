@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from common.files import OUTPUT_MARKER
 from data_gen.cli import main
-from data_gen.records import OUTPUT_MARKER, read_records
+from data_gen.records import read_records
 
 ARGS = ["shell", "--split", "train", "--n", "2", "--actions", "5"]
 
@@ -84,7 +85,7 @@ def test_format_must_agree_with_the_suffix(tmp_path, capsys):
 
 
 def test_failed_log_folder_leaves_nothing(tmp_path, monkeypatch):
-    from data_gen.minecraft import questions
+    from data_gen.domains.minecraft import questions
 
     real, calls = questions.sim_episode, []
 

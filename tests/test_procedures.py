@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from common.errors import DataError
 from data_gen.cli import main
 from data_gen.procedures import StepDAG, compare_labels, load_erfgc, load_erfgc_dir, questions
-from data_gen.records import DataError
 
 CATBENCH = Path(__file__).resolve().parents[1].parent / "shared" / "catbench"
 needs_catbench = pytest.mark.skipif(not CATBENCH.exists(), reason="../shared/catbench missing")

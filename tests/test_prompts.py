@@ -4,14 +4,13 @@ import base64
 
 import pytest
 
-from data_gen.chess_game import ChessConfig
-from data_gen.chess_game import generate as chess_records
-from data_gen.config import ConfigError
-from data_gen.prompts import metbench_messages, resolve_style, training_prompt
+from common.errors import ConfigError
+from data_gen.domain import get_domain, task_messages
+from data_gen.domains.chess import ChessConfig
+from data_gen.domains.chess import generate as chess_records
+from data_gen.domains.shell import ShellConfig
+from data_gen.domains.shell import generate as shell_records
 from data_gen.records import DATA_URL
-from data_gen.shell_game import ShellConfig
-from data_gen.shell_game import generate as shell_records
-from data_gen.tasks import cut
 
 N = 4
 
@@ -21,14 +20,14 @@ def _example(domain: str, images: int = 0) -> dict:
         record = next(chess_records(ChessConfig(actions=10, images=images), "test", 0, 1))
     else:
         record = next(shell_records(ShellConfig(actions=10, images=images), "test", 0, 1))
-    return cut(domain, record, N)
+    return get_domain(domain).cut(record, N)
 
 
 @pytest.mark.parametrize("domain", ["chess", "shell"])
 @pytest.mark.parametrize("style", ["zero-shot", "chain-of-thought"])
 def test_text_prompt_layout(domain, style):
     example = _example(domain)
-    (message,) = metbench_messages(example, domain, "text", style)
+    (message,) = task_messages(example, domain, "text", style)
     assert message["role"] == "user"
     text = message["content"]
     assert isinstance(text, str)
@@ -53,12 +52,12 @@ def test_text_prompt_layout(domain, style):
 @pytest.mark.parametrize("style", ["zero-shot", "chain-of-thought"])
 def test_image_prompt_layout(domain, style):
     example = _example(domain, images=10)
-    (message,) = metbench_messages(example, domain, "image", style)
+    (message,) = task_messages(example, domain, "image", style)
     parts = message["content"]
     kinds = [p["type"] for p in parts]
     # text, img, then (caption, img) x (N-1), then caption + question
     assert kinds == ["text"] + ["image_url", "text"] * N
-    (text_only,) = metbench_messages(example, domain, "text", style)
+    (text_only,) = task_messages(example, domain, "text", style)
     header = text_only["content"].split("Here are the moves played:\n")[0]
     assert parts[0]["text"] == header + "Here are the moves played:\n"
     captions = [p["text"] for p in parts[2:-1:2]]
@@ -75,26 +74,30 @@ def test_image_prompt_layout(domain, style):
 
 def test_image_prompt_needs_images():
     with pytest.raises(ConfigError, match="--images"):
-        metbench_messages(_example("shell"), "shell", "image")
+        task_messages(_example("shell"), "shell", "image", "paper")
 
 
 def test_paper_style_is_zero_shot_for_chess_and_shell():
-    assert resolve_style("chess", "paper") == "zero-shot"
-    assert resolve_style("shell", "paper") == "zero-shot"
-    assert resolve_style("minecraft", "paper") == "chain-of-thought"
-    with pytest.raises(ConfigError):
-        resolve_style("shell", "few-shot")
+    assert get_domain("chess").paper_style == "zero-shot"
+    assert get_domain("shell").paper_style == "zero-shot"
+    assert get_domain("minecraft").paper_style == "chain-of-thought"
+    example = _example("shell")
+    assert task_messages(example, "shell", "text", "paper") == task_messages(
+        example, "shell", "text", "zero-shot"
+    )
+    with pytest.raises(ConfigError, match="few-shot"):
+        task_messages(example, "shell", "text", "few-shot")
 
 
 def test_shell_question_mentions_three_choices():
-    (message,) = metbench_messages(_example("shell"), "shell", "text", "zero-shot")
+    (message,) = task_messages(_example("shell"), "shell", "text", "zero-shot")
     assert "a single number 1, 2, or 3" in message["content"]
     assert "one of three shells" in message["content"]
 
 
 def test_training_prompt_lists_state_and_actions():
     example = _example("shell")
-    text = training_prompt(example)
+    text = task_messages(example, "shell", "text", "training")
     assert text.splitlines() == [
         f"shell start {example['initial_state']}",
         *[f"{k}. {a}" for k, a in enumerate(example["actions"], start=1)],

@@ -2,11 +2,12 @@ from __future__ import annotations
 
 import pytest
 
-from data_gen.chess_game import ChessConfig
-from data_gen.chess_game import generate as chess_records
-from data_gen.records import DataError, read_records, write_records
-from data_gen.shell_game import ShellConfig
-from data_gen.shell_game import generate as shell_records
+from common.errors import DataError
+from data_gen.domains.chess import ChessConfig
+from data_gen.domains.chess import generate as chess_records
+from data_gen.domains.shell import ShellConfig
+from data_gen.domains.shell import generate as shell_records
+from data_gen.records import read_records, write_records
 from data_gen.tasks import select_examples
 
 

@@ -4,15 +4,16 @@ import json
 
 import pytest
 
-from data_gen.chess_game import ChessConfig
-from data_gen.chess_game import generate as chess_records
-from data_gen.config import ConfigError
-from data_gen.shell_game import ShellConfig
-from data_gen.shell_game import generate as shell_records
-from data_gen.tasks import cut
-from rewards.functions import REWARD_FUNCS, RewardSpec, build_rewards, completion_text
+from common.errors import ConfigError
+from data_gen.domain import get_domain, scorer_for
+from data_gen.domains.chess import ChessConfig
+from data_gen.domains.chess import generate as chess_records
+from data_gen.domains.shell import ShellConfig
+from data_gen.domains.shell import generate as shell_records
+from rewards.functions import REWARDS, RewardSpec, build_rewards, completion_text, reward_func
 from rewards.inventory import count_partial, inventory_partial, parse_count, parse_inventory
-from rewards.trace import format_trace, trace_score
+
+REWARD_FUNCS = {name: reward_func(name, scorer_for) for name in REWARDS}
 
 correctness = REWARD_FUNCS["correctness"]
 partial = REWARD_FUNCS["partial_credit"]
@@ -22,11 +23,11 @@ official = REWARD_FUNCS["official_score"]
 
 
 def _shell_task(n=5):
-    return cut("shell", next(shell_records(ShellConfig(actions=10), "test", 0, 1)), n)
+    return get_domain("shell").cut(next(shell_records(ShellConfig(actions=10), "test", 0, 1)), n)
 
 
 def _chess_task(n=4):
-    return cut("chess", next(chess_records(ChessConfig(actions=10), "test", 0, 1)), n)
+    return get_domain("chess").cut(next(chess_records(ChessConfig(actions=10), "test", 0, 1)), n)
 
 
 def columns(task: dict, k: int) -> dict:
@@ -69,7 +70,7 @@ def test_meta_json_column_supplies_fields():
     task = _shell_task()
     meta = json.dumps({k: task[k] for k in ("actions", "states", "initial_state")})
     out = trace(
-        completions=[format_trace("shell", task["actions"], task["states"], task["target"])],
+        completions=[get_domain("shell").write_trace(task)],
         domain=["shell"],
         target=[str(task["target"])],
         meta=[meta],
@@ -79,22 +80,18 @@ def test_meta_json_column_supplies_fields():
 
 def test_trace_reward_checks_each_intermediate_state():
     for task in (_shell_task(6), _chess_task(4)):
-        oracle = format_trace(task["domain"], task["actions"], task["states"], task["target"])
+        oracle = get_domain(task["domain"]).write_trace(task)
         lines = oracle.splitlines()
         n = len(task["actions"])
         broken = list(lines)
         broken[1] = broken[1][:-1] + ("1" if broken[1][-1] != "1" else "2")  # step 2 wrong
         swapped = list(lines)
         swapped[0], swapped[1] = swapped[1], swapped[0]  # order on the page is irrelevant
-        assert trace_score(task["domain"], oracle, task["actions"], task["states"]) == 1.0
-        assert trace_score(task["domain"], "\n".join(broken), task["actions"], task["states"]) == (
-            (n - 1) / n
-        )
-        assert (
-            trace_score(task["domain"], "FINAL ANSWER: x", task["actions"], task["states"]) == 0.0
-        )
+        assert scorer_for(task).trace(oracle, task) == 1.0
+        assert scorer_for(task).trace("\n".join(broken), task) == ((n - 1) / n)
+        assert scorer_for(task).trace("FINAL ANSWER: x", task) == 0.0
         doubled = "\n".join(lines[:-1] + lines[:-1])  # every step written twice
-        assert trace_score(task["domain"], doubled, task["actions"], task["states"]) <= 0.5
+        assert scorer_for(task).trace(doubled, task) <= 0.5
     assert trace(completions=["x"], domain=["catbench"], target=["1"]) == [None]
 
 
@@ -172,11 +169,13 @@ def test_completion_text_forms():
 
 
 def test_registry_builds_weighted_rewards_and_rejects_bad_specs():
-    funcs, weights = build_rewards([RewardSpec("correctness", 1.0), RewardSpec("parsed", 0.0)])
+    funcs, weights = build_rewards(
+        [RewardSpec("correctness", 1.0), RewardSpec("parsed", 0.0)], scorer_for
+    )
     assert [f.__name__ for f in funcs] == ["correctness", "parsed"] and weights == [1.0, 0.0]
     with pytest.raises(ConfigError, match="unknown reward"):
-        build_rewards([RewardSpec("accuracy")])
+        build_rewards([RewardSpec("accuracy")], scorer_for)
     with pytest.raises(ConfigError, match="weight 0"):
-        build_rewards([RewardSpec("parsed", 0.0)])
+        build_rewards([RewardSpec("parsed", 0.0)], scorer_for)
     with pytest.raises(ConfigError):
-        build_rewards([])
+        build_rewards([], scorer_for)

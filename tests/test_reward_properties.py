@@ -9,8 +9,11 @@ import chess
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rewards.functions import REWARD_FUNCS
+from data_gen.domain import scorer_for
+from rewards.functions import REWARDS, reward_func
 from rewards.metbench import fen_window_ok, parse_chess_fen, parse_choice
+
+REWARD_FUNCS = {name: reward_func(name, scorer_for) for name in REWARDS}
 
 E4 = "rnbqkbnr/pppppppp/8/8/4P3/8/PPPP1PPP/RNBQKBNR b KQkq e3 0 1"
 ROWS = {

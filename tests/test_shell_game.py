@@ -6,9 +6,9 @@ from collections import Counter
 import pytest
 from PIL import Image
 
-from data_gen.config import ConfigError, from_dict
-from data_gen.images import GREEN
-from data_gen.shell_game import (
+from common.config import from_dict
+from common.errors import ConfigError
+from data_gen.domains.shell import (
     CUP_FILL,
     LABEL_PLAIN,
     ShellConfig,
@@ -17,6 +17,7 @@ from data_gen.shell_game import (
     parse_swap,
     render_swap,
 )
+from data_gen.images import GREEN
 
 
 def test_states_follow_the_swaps():

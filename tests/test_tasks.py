@@ -6,20 +6,20 @@ import random
 
 import pytest
 
-from data_gen.config import ConfigError
-from data_gen.records import DataError
-from data_gen.shell_game import ShellConfig
-from data_gen.shell_game import generate as shell_records
-from data_gen.tasks import ActionCounts, cut, select_examples, task_fingerprint, training_tasks
+from common.errors import ConfigError, DataError
+from data_gen.domain import get_domain
+from data_gen.domains.shell import ShellConfig
+from data_gen.domains.shell import generate as shell_records
+from data_gen.tasks import ActionCounts, select_examples, training_tasks
 
 
 def test_fingerprint_is_sha256_of_compact_sorted_json():
     record = {"initial_state": 2, "actions": ["1 swap 2", "2 swap 3", "1 swap 3"]}
     expected = hashlib.sha256(b'[2,["1 swap 2","2 swap 3"]]').hexdigest()
-    assert task_fingerprint("shell", record, 2) == expected
+    assert get_domain("shell").fingerprint(record, 2) == expected
     mc = {"initial_state": '{"b": 1, "a": 2}', "action": "Walk", "candidate_states": ['{"x":1}']}
     expected_mc = hashlib.sha256(b'[{"a":2,"b":1},"Walk",[{"x":1}]]').hexdigest()
-    assert task_fingerprint("minecraft", mc) == expected_mc
+    assert get_domain("minecraft").fingerprint(mc) == expected_mc
 
 
 def test_selection_keeps_first_unique_and_targets_state_n():
@@ -39,7 +39,9 @@ def test_selection_keeps_first_unique_and_targets_state_n():
         # every skipped row duplicates an earlier selected input
     skipped = set(range(rows[-1])) - set(rows)
     first_keys = set(keys)
-    assert skipped and all(task_fingerprint("shell", records[i], 3) in first_keys for i in skipped)
+    assert skipped and all(
+        get_domain("shell").fingerprint(records[i], 3) in first_keys for i in skipped
+    )
 
 
 def test_selection_fails_when_not_enough_unique_examples():
@@ -51,7 +53,7 @@ def test_selection_fails_when_not_enough_unique_examples():
 def test_cut_rejects_short_trajectories():
     record = next(shell_records(ShellConfig(actions=5), "test", 0, 1))
     with pytest.raises(DataError, match="shorter than 10"):
-        cut("shell", record, 10)
+        get_domain("shell").cut(record, 10)
 
 
 @pytest.mark.parametrize(

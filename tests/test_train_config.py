@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from data_gen.config import ConfigError
+from common.errors import ConfigError
 from train.config import TrainConfig, load_config
 from train.main import main
 
@@ -25,7 +25,7 @@ BAD = [
     ("rewards: [{name: accuracy}]\n", "unknown reward 'accuracy'"),
     ("rewards: [{name: correctness, weight: 0}]\n", "every weight is 0"),
     (
-        "grpo: {per_device_batch_size: 6, num_generations: 4}\n",
+        "grpo: {per_device_train_batch_size: 6, num_generations: 4}\n",
         "not divisible by num_generations 4",
     ),
     ("grpo: {num_generations: 1}\n", "num_generations must be"),
@@ -88,8 +88,8 @@ def test_missing_model_and_absent_lora_targets_fail_before_training(tmp_path, ti
 
 def test_generation_batch_counts_every_process(monkeypatch):
     monkeypatch.setenv("WORLD_SIZE", "2")
-    from data_gen.config import from_dict
+    from common.config import from_dict
 
     with pytest.raises(ConfigError, match="x 2 process"):
-        from_dict(TrainConfig, {"grpo": {"per_device_batch_size": 3, "num_generations": 4}})
-    from_dict(TrainConfig, {"grpo": {"per_device_batch_size": 2, "num_generations": 4}})
+        from_dict(TrainConfig, {"grpo": {"per_device_train_batch_size": 3, "num_generations": 4}})
+    from_dict(TrainConfig, {"grpo": {"per_device_train_batch_size": 2, "num_generations": 4}})

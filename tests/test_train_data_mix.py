@@ -2,8 +2,9 @@
 
 import random
 
+from data_gen.domain import scorer_for
 from data_gen.tasks import ActionCounts
-from rewards.functions import REWARD_FUNCS as REWARDS
+from rewards.functions import reward_func
 from train.config import DataSection, EvalSection, TaskSource
 from train.data import TaskPool, held_out_fingerprints
 
@@ -23,9 +24,11 @@ def test_pool_mixes_minecraft_with_shell_and_rewards_score_both():
         sft = pool.sft_row(task)
         assert sft["completion"].endswith(f"FINAL ANSWER: {task['target']}")
         columns = {k: [v] for k, v in row.items() if k != "prompt"}
-        right = REWARDS["correctness"]([row["prompt"]], [sft["completion"]], **columns)
+        right = reward_func("correctness", scorer_for)(
+            [row["prompt"]], [sft["completion"]], **columns
+        )
         wrong_answer = sft["completion"].rsplit(" ", 1)[0] + " 0"
-        wrong = REWARDS["correctness"]([row["prompt"]], [wrong_answer], **columns)
+        wrong = reward_func("correctness", scorer_for)([row["prompt"]], [wrong_answer], **columns)
         assert right == [1.0] and wrong == [0.0]
         if task["domain"] == "minecraft":
             assert "Choice" not in row["prompt"] and task["action"] in row["prompt"]

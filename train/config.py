@@ -6,16 +6,21 @@ rules (batch divisibility, curriculum levels, reward names) are checked before a
 
 from __future__ import annotations
 
+import functools
 import os
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import yaml
 
-from data_gen.config import ConfigError, check_range, from_dict
-from data_gen.registry import DOMAINS
+from common.config import check_range, closest, coerce, from_dict
+from common.errors import ConfigError
+from data_gen.domain import domains, get_domain
 from data_gen.tasks import ActionCounts
+from evals.catbench_run import CatbenchOptions
+from evals.metbench_run import MetbenchOptions
 from rewards.functions import RewardSpec
 from train.default_model import TinyModelConfig
 
@@ -37,13 +42,13 @@ class TaskSource:
     options: dict[str, Any] = field(default_factory=dict)  # the domain's generator config
 
     def validate(self) -> None:
-        if self.domain not in DOMAINS:
+        if self.domain not in domains():
             raise ConfigError(
-                f"data.tasks: unknown domain {self.domain!r} (choose from {', '.join(DOMAINS)})"
+                f"data.tasks: unknown domain {self.domain!r} (choose from {', '.join(domains())})"
             )
         if not self.weight > 0:
             raise ConfigError(f"data.tasks[{self.domain}].weight must be positive")
-        DOMAINS[self.domain].config(**self.options)
+        get_domain(self.domain).config(**self.options)
 
 
 @dataclass
@@ -59,15 +64,107 @@ class DataSection:
         check_range("data.records", self.records, 1, 10_000_000)
 
 
+# --- TRL and PEFT options ---------------------------------------------------------------------
+# The project's defaults, in one place. Any other field of trl.SFTConfig (warm_start),
+# trl.GRPOConfig (grpo) or peft.LoraConfig (lora) may be set in that section; names are
+# checked against those dataclasses, values against their types.
+SFT_DEFAULTS: dict[str, Any] = {
+    "per_device_train_batch_size": 32,
+    "learning_rate": 1e-3,
+    "lr_scheduler_type": "constant_with_warmup",
+    "save_total_limit": 1,
+    "max_length": None,
+    "completion_only_loss": True,
+    "gradient_checkpointing": False,
+    "bf16": False,
+}
+GRPO_DEFAULTS: dict[str, Any] = {
+    "learning_rate": 1e-4,
+    "lr_scheduler_type": "constant",
+    "per_device_train_batch_size": 32,  # completions per device per optimiser step
+    "gradient_accumulation_steps": 1,
+    "num_generations": 8,
+    "max_completion_length": 128,
+    "temperature": 1.0,
+    "top_p": 1.0,
+    "beta": 0.0,
+    "loss_type": "dapo",
+    "scale_rewards": "group",
+    "num_iterations": 1,
+    "mask_truncated_completions": True,
+    "save_steps": 50,
+    "logging_steps": 1,
+    "log_completions": True,
+    "num_completions_to_print": 0,
+    "use_vllm": False,
+    "vllm_mode": "colocate",
+    "bf16": False,
+    "gradient_checkpointing": False,
+    "seed": 0,
+    "shuffle_dataset": False,
+    "disable_dropout": True,
+}
+LORA_DEFAULTS: dict[str, Any] = {
+    "r": 16,
+    "lora_alpha": 32,
+    "lora_dropout": 0.0,
+    "target_modules": "all-linear",
+}
+# Earlier names of options, now spelled as TRL and PEFT spell them.
+_RENAMED = {
+    "batch_size": "per_device_train_batch_size",
+    "per_device_batch_size": "per_device_train_batch_size",
+    "lr_scheduler": "lr_scheduler_type",
+    "alpha": "lora_alpha",
+    "dropout": "lora_dropout",
+}
+# Set by the project itself: naming them in a section is an error that says where instead.
+_SET_BY_PROJECT = {
+    "output_dir": "use output_dir or --output-dir",
+    "max_steps": "use steps",
+    "reward_weights": "use rewards",
+    "task_type": "always CAUSAL_LM",
+    "model_init_kwargs": "use model.dtype",
+}
+
+
+@functools.cache
+def _fields_of(target: str) -> dict[str, Any]:
+    import importlib
+
+    module, _, name = target.rpartition(".")
+    cls = getattr(importlib.import_module(module), name)
+    return typing.get_type_hints(cls)
+
+
+def pass_through(target: str) -> Any:
+    """A section field that takes the keys the section does not declare as fields of the
+    dataclass `target` (a dotted path, imported when a key is checked)."""
+
+    def check(key: str, value: Any, where: str, declared: list[str]) -> Any:
+        if key in _SET_BY_PROJECT:
+            raise ConfigError(f"{where} is set by the project ({_SET_BY_PROJECT[key]})")
+        hints = _fields_of(target)
+        if key not in hints:
+            hint = (
+                f" (did you mean {_RENAMED[key]!r}?)"
+                if _RENAMED.get(key) in hints
+                else closest(key, [*declared, *hints]) or f" (not a field of {target})"
+            )
+            raise ConfigError(f"{where.rpartition('.')[0]}: unknown key {key!r}{hint}")
+        checked = coerce(value, hints[key], where)
+        # TRL reads some float fields (save_steps, warmup_steps) as "integer steps or a ratio"
+        return value if isinstance(value, int) and checked == value else checked
+
+    return field(default_factory=dict, metadata={"rest": check})
+
+
 @dataclass
 class WarmStartSection:
     enabled: bool = True
     steps: int = 600
-    batch_size: int = 32
-    learning_rate: float = 1e-3
     actions: Any = "1..10"  # N of the traces written, as ActionCounts.parse accepts
     warmup_ratio: float = 0.05
-    lr_scheduler: Literal["constant_with_warmup", "cosine", "linear"] = "constant_with_warmup"
     # Stop early once greedy accuracy on training tasks with `check_actions` actions reaches
     # `stop_accuracy` (checked every `check_every` steps): RL starts from a model that can
     # sometimes solve the task, not from one SFT already solved.
@@ -75,6 +172,7 @@ class WarmStartSection:
     check_every: int = 100
     check_actions: int = 10
     check_size: int = 64
+    trl: dict[str, Any] = pass_through("trl.SFTConfig")  # noqa: RUF009
 
     def validate(self) -> None:
         check_range("warm_start.steps", self.steps, 1, 10_000_000)
@@ -83,69 +181,70 @@ class WarmStartSection:
         check_range("warm_start.check_size", self.check_size, 1, 100_000)
         if self.stop_accuracy is not None and not 0 < self.stop_accuracy <= 1:
             raise ConfigError("warm_start.stop_accuracy must be in (0, 1]")
-        check_range("warm_start.batch_size", self.batch_size, 1, 65536)
+        if not 0 <= self.warmup_ratio < 1:
+            raise ConfigError("warm_start.warmup_ratio must be in [0, 1)")
+        check_range(
+            "warm_start.per_device_train_batch_size",
+            self.options["per_device_train_batch_size"],
+            1,
+            65536,
+        )
         ActionCounts.parse(self.actions)
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """SFTConfig keyword arguments: the defaults, then the section's own."""
+        return {
+            **SFT_DEFAULTS,
+            "warmup_steps": int(self.warmup_ratio * self.steps),
+            "logging_steps": max(1, self.steps // 20),
+            "save_steps": max(1, self.steps // 4),
+            **self.trl,
+        }
 
 
 @dataclass
 class GRPOSection:
     steps: int = 100
-    learning_rate: float = 1e-4
-    lr_scheduler: Literal["constant", "cosine", "linear"] = "constant"
-    per_device_batch_size: int = 32  # completions per device per optimiser step
-    gradient_accumulation_steps: int = 1
-    num_generations: int = 8
-    max_completion_length: int = 128
-    temperature: float = 1.0
-    top_p: float = 1.0
-    beta: float = 0.0
-    loss_type: Literal["grpo", "dapo", "dr_grpo", "bnpo"] = "dapo"
-    scale_rewards: Literal["group", "batch", "none"] = "group"
-    num_iterations: int = 1
-    mask_truncated_completions: bool = True
-    save_steps: int = 50
-    logging_steps: int = 1
-    log_completions: bool = True
-    use_vllm: bool = False
-    vllm_mode: Literal["colocate", "server"] = "colocate"
-    bf16: bool = False
-    gradient_checkpointing: bool = False
-    seed: int = 0
     actions: Any = "1..10"  # N pool when the curriculum is off
+    trl: dict[str, Any] = pass_through("trl.GRPOConfig")  # noqa: RUF009
 
     def validate(self) -> None:
         check_range("grpo.steps", self.steps, 1, 10_000_000)
-        check_range("grpo.num_generations", self.num_generations, 2, 4096)
-        check_range("grpo.per_device_batch_size", self.per_device_batch_size, 1, 65536)
-        check_range("grpo.gradient_accumulation_steps", self.gradient_accumulation_steps, 1, 4096)
-        check_range("grpo.max_completion_length", self.max_completion_length, 1, 1_000_000)
-        check_range("grpo.save_steps", self.save_steps, 1, 10_000_000)
-        check_range("grpo.num_iterations", self.num_iterations, 1, 1000)
-        if not self.learning_rate > 0:
+        o = self.options
+        check_range("grpo.num_generations", o["num_generations"], 2, 4096)
+        check_range("grpo.per_device_train_batch_size", o["per_device_train_batch_size"], 1, 65536)
+        check_range("grpo.gradient_accumulation_steps", o["gradient_accumulation_steps"], 1, 4096)
+        check_range("grpo.save_steps", o["save_steps"], 1, 10_000_000)
+        if not o["learning_rate"] > 0:
             raise ConfigError("grpo.learning_rate must be positive")
-        if not 0 < self.temperature <= 10:
+        if not 0 < o["temperature"] <= 10:
             raise ConfigError("grpo.temperature must be in (0, 10]")
         ActionCounts.parse(self.actions)
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """GRPOConfig keyword arguments: the defaults, then the section's own."""
+        return {**GRPO_DEFAULTS, **self.trl}
 
 
 @dataclass
 class LoraSection:
-    r: int = 16
-    alpha: int = 32
-    dropout: float = 0.0
-    target_modules: Any = "all-linear"  # "all-linear" or a list of module names
+    peft: dict[str, Any] = pass_through("peft.LoraConfig")  # noqa: RUF009
 
     def validate(self) -> None:
-        check_range("lora.r", self.r, 1, 4096)
+        targets = self.options["target_modules"]
+        check_range("lora.r", self.options["r"], 1, 4096)
         if not (
-            self.target_modules == "all-linear"
-            or (
-                isinstance(self.target_modules, list)
-                and self.target_modules
-                and all(isinstance(m, str) for m in self.target_modules)
-            )
+            targets == "all-linear"
+            or (isinstance(targets, list) and targets and all(isinstance(m, str) for m in targets))
         ):
             raise ConfigError("lora.target_modules must be 'all-linear' or a list of module names")
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """LoraConfig keyword arguments: the defaults, then the section's own."""
+        return {**LORA_DEFAULTS, **self.peft}
 
 
 @dataclass
@@ -187,10 +286,38 @@ class EvalSection:
     catbench_limit: int = 0  # first N questions (0 = all)
     catbench_max_tokens: int = 8
 
+    def metbench(self, resume: bool = False) -> MetbenchOptions:
+        """The runner options of the MET-Bench part: what the hook scores and training
+        excludes."""
+        return MetbenchOptions(
+            domains=list(self.domains),
+            modalities=list(self.modalities),
+            actions=list(self.actions),
+            limit=self.limit,
+            limits=dict(self.limits),
+            prompt=self.prompt,
+            seed=self.seed,
+            batch_size=self.batch_size,
+            resume=resume,
+        )
+
+    def catbench_options(self, resume: bool = False) -> CatbenchOptions | None:
+        if self.catbench is None:
+            return None
+        return CatbenchOptions(
+            questions=self.catbench,
+            setting=self.catbench_setting,
+            limit=self.catbench_limit,
+            batch_size=self.batch_size,
+            resume=resume,
+        )
+
     def validate(self) -> None:
         for d in self.domains:
-            if d not in ("chess", "shell", "minecraft"):
-                raise ConfigError(f"eval.domains: unknown MET-Bench domain {d!r}")
+            if d not in domains():
+                raise ConfigError(
+                    f"eval.domains: unknown domain {d!r} (choose from {', '.join(domains())})"
+                )
         for n in self.actions:
             check_range("eval.actions[]", n, 1, 100)
         check_range("eval.limit", self.limit, 1, 1_000_000)
@@ -227,13 +354,17 @@ class TrainConfig:
                 f"curriculum.metric {self.curriculum.metric!r} is not one of the rewards"
             )
         world = int(os.environ.get("WORLD_SIZE", "1"))
-        g = self.grpo
-        batch = g.per_device_batch_size * world * g.gradient_accumulation_steps
-        if batch % g.num_generations:
+        g = self.grpo.options
+        per_device, accumulation = (
+            g["per_device_train_batch_size"],
+            g["gradient_accumulation_steps"],
+        )
+        batch = per_device * world * accumulation
+        if batch % g["num_generations"]:
             raise ConfigError(
-                f"grpo: {g.per_device_batch_size} completions per device x {world} process(es) x "
-                f"{g.gradient_accumulation_steps} accumulation steps = {batch}, not divisible by "
-                f"num_generations {g.num_generations}"
+                f"grpo: {per_device} completions per device x {world} process(es) x "
+                f"{accumulation} accumulation steps = {batch}, not divisible by "
+                f"num_generations {g['num_generations']}"
             )
 
 

@@ -1,7 +1,8 @@
 """Training tasks: records from the train split, cut to N actions, never a held-out input.
 
-Test fingerprints are those of the examples the eval hook selects (same seed and limit), so
-a training prompt can never be one the checkpoints are judged on.
+Test fingerprints are those of the examples the eval hook selects (the runner's own selection
+plan, `evals.metbench_run.plan`), so a training prompt can never be one the checkpoints are
+judged on.
 """
 
 from __future__ import annotations
@@ -10,22 +11,15 @@ import json
 import random
 from collections.abc import Callable, Iterator
 
-from data_gen.prompts import task_messages
-from data_gen.registry import get_domain
-from data_gen.tasks import ActionCounts, cut, select_examples, task_fingerprint
-from evals.metbench_run import RECORD_ACTIONS, source
-from rewards.trace import format_trace
+from data_gen.domain import get_domain, task_messages
+from data_gen.tasks import ActionCounts
+from evals import metbench_run
 from train.config import DataSection, EvalSection
 
 
 def held_out_fingerprints(cfg: EvalSection) -> set[str]:
     """Fingerprints of every example the MET-Bench evals will score."""
-    keys: set[str] = set()
-    for domain in cfg.domains:
-        for n in [None] if domain == "minecraft" else cfg.actions:
-            records, _ = source(domain, {}, False, cfg.seed, 0, cfg.limit)
-            keys.update(e["fingerprint"] for e in select_examples(records, domain, cfg.limit, n))
-    return keys
+    return metbench_run.held_out_fingerprints(cfg.metbench())
 
 
 class TaskPool:
@@ -42,7 +36,7 @@ class TaskPool:
             spec = get_domain(task.domain)
             options = dict(task.options)
             if spec.takes("actions"):
-                options.setdefault("actions", max(max_actions, RECORD_ACTIONS // 10))
+                options.setdefault("actions", max(max_actions, spec.record_actions // 10))
             self.sources.append((spec, spec.config(**options), task.weight))
         self.weights = [w for _, _, w in self.sources]
         self.cache: dict[tuple[str, int], dict] = {}
@@ -57,12 +51,12 @@ class TaskPool:
     def task(self, rng: random.Random, counts: ActionCounts) -> dict:
         """A training task; inputs held out for test are skipped (another record is drawn)."""
         source_index = rng.choices(range(len(self.sources)), weights=self.weights)[0]
-        domain = self.sources[source_index][0].name
+        spec = self.sources[source_index][0]
         for _ in range(1000):
             record = self.record(source_index, rng.randrange(self.cfg.records))
             n = counts.sample(rng)
-            if task_fingerprint(domain, record, n) not in self.exclude:
-                return cut(domain, record, n)
+            if spec.fingerprint(record, n) not in self.exclude:
+                return spec.cut(record, n)
         raise RuntimeError("every drawn training task is held out for test")
 
     def prompt(self, task: dict) -> str | list[dict]:
@@ -74,8 +68,8 @@ class TaskPool:
 
     def grpo_row(self, task: dict) -> dict:
         meta = {k: task[k] for k in ("actions", "states", "initial_state") if k in task}
-        if task.get("n_shells"):
-            meta["n_shells"] = task["n_shells"]
+        spec = get_domain(task["domain"])
+        meta.update({k: task[k] for k in spec.row_fields if task.get(k) is not None})
         return {
             "prompt": self.prompt(task),
             "domain": task["domain"],
@@ -84,8 +78,7 @@ class TaskPool:
         }
 
     def sft_row(self, task: dict) -> dict:
-        steps = task.get("actions", []), task.get("states", [])
-        trace = format_trace(task["domain"], *steps, task["target"])
+        trace = get_domain(task["domain"]).write_trace(task)
         completion: str | list[dict] = trace
         if self.chat:
             completion = [{"role": "assistant", "content": trace}]

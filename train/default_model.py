@@ -4,12 +4,11 @@ later stage loads it with `from_pretrained` exactly like a downloaded model."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from data_gen.config import check_range
-
-TOKENIZER_SAMPLES = 400  # records per domain in the tokenizer corpus
+from common.config import check_range
 
 
 @dataclass
@@ -30,41 +29,22 @@ class TinyModelConfig:
         check_range("model.vocab_size", self.vocab_size, 300, 65536)
         check_range("model.max_positions", self.max_positions, 128, 65536)
         if self.hidden_size % self.heads:
-            from data_gen.config import ConfigError
+            from common.errors import ConfigError
 
             raise ConfigError("model.hidden_size must be divisible by model.heads")
 
 
-def tokenizer_corpus() -> list[str]:
-    """Prompts, traces and answers of every registered text format, from fixed seeds."""
-    from data_gen.chess_game import ChessConfig
-    from data_gen.chess_game import generate as chess_records
-    from data_gen.prompts import metbench_messages, training_prompt
-    from data_gen.shell_game import ShellConfig
-    from data_gen.shell_game import generate as shell_records
-    from data_gen.tasks import cut
-    from rewards.trace import format_trace
+def tokenizer_corpus(names: Sequence[str]) -> list[str]:
+    """Prompts, traces and answers of the named domains' formats, from fixed seeds."""
+    from data_gen.domain import get_domain
 
-    texts = []
-    sources = [
-        ("shell", shell_records(ShellConfig(actions=30), "train", 0, TOKENIZER_SAMPLES)),
-        ("chess", chess_records(ChessConfig(actions=30), "train", 0, TOKENIZER_SAMPLES // 4)),
-    ]
-    for domain, records in sources:
-        for i, record in enumerate(records):
-            task = cut(domain, record, 1 + i % 30)
-            texts.append(training_prompt(task))
-            texts.append(format_trace(domain, task["actions"], task["states"], task["target"]))
-            if i < 20:
-                for style in ("zero-shot", "chain-of-thought"):
-                    texts.append(metbench_messages(task, domain, "text", style)[0]["content"])
-    return texts
+    return [text for name in names for text in get_domain(name).tokenizer_texts()]
 
 
 EOS, PAD = "<|endoftext|>", "<|pad|>"
 
 
-def build_tokenizer(vocab_size: int):
+def build_tokenizer(vocab_size: int, names: Sequence[str] = ("shell", "chess")):
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
     from transformers import PreTrainedTokenizerFast
 
@@ -84,21 +64,26 @@ def build_tokenizer(vocab_size: int):
         initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
         show_progress=False,
     )
-    tok.train_from_iterator(tokenizer_corpus(), trainer)
+    tok.train_from_iterator(tokenizer_corpus(names), trainer)
     return PreTrainedTokenizerFast(
         tokenizer_object=tok, eos_token=EOS, pad_token=PAD, padding_side="left"
     )
 
 
-def build_default_model(out_dir: str | Path, config: TinyModelConfig | None = None) -> Path:
-    """Write tokenizer + randomly initialised model to `out_dir` (created) and return it."""
+def build_default_model(
+    out_dir: str | Path,
+    config: TinyModelConfig | None = None,
+    domains: Sequence[str] = ("shell", "chess"),
+) -> Path:
+    """Write tokenizer + randomly initialised model to `out_dir` (created) and return it;
+    the tokenizer is trained on the formats of `domains`."""
     import torch
     from transformers import LlamaConfig, LlamaForCausalLM
 
     config = config or TinyModelConfig()
     config.validate()
     out = Path(out_dir)
-    tokenizer = build_tokenizer(config.vocab_size)
+    tokenizer = build_tokenizer(config.vocab_size, domains)
     torch.manual_seed(config.seed)
     model_config = LlamaConfig(
         vocab_size=len(tokenizer),

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 from transformers import TrainerCallback
@@ -29,22 +28,6 @@ def evaluate(
     e = cfg.eval
     folder = out_dir / "evals" / name
     resume = (folder / "config.json").exists()
-    job = SimpleNamespace(
-        domains=e.domains,
-        modalities=e.modalities,
-        actions=e.actions,
-        limit=e.limit,
-        limits=e.limits,
-        prompt=e.prompt,
-        data={},
-        hub=False,
-        seed=e.seed,
-        batch_size=e.batch_size,
-        resume=resume,
-        questions=e.catbench,
-        setting=e.catbench_setting,
-        nl=False,
-    )
     backend: list[Any] = []
 
     def make_backend(max_tokens: int = e.max_tokens) -> HFBackend:
@@ -64,10 +47,10 @@ def evaluate(
     config = {"model": model, "adapter": adapter, "eval": e.__dict__}
     with RunDir(folder) as rundir:
         rundir.check_config(config, resume)
-        metbench_run.run(job, make_backend, rundir)
-        if e.catbench:
-            cat_job = SimpleNamespace(**{**job.__dict__, "limit": e.catbench_limit})
-            catbench_run.run(cat_job, lambda: make_backend(e.catbench_max_tokens), rundir)
+        metbench_run.run(e.metbench(resume), make_backend, rundir)
+        catbench = e.catbench_options(resume)
+        if catbench is not None:
+            catbench_run.run(catbench, lambda: make_backend(e.catbench_max_tokens), rundir)
     return json.loads((folder / "summary.json").read_text())
 
 

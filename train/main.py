@@ -14,9 +14,9 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
-from data_gen.cli import OneLineParser
-from data_gen.config import ConfigError
-from data_gen.records import DataError
+from common.cli import OneLineParser
+from common.config import config_changes
+from common.errors import ConfigError, DataError
 from train.config import EMBEDDED, TrainConfig, load_config
 
 COMPLETE = ".complete"
@@ -36,21 +36,10 @@ def _eval_done(out: Path, name: str) -> bool:
 
 def check_run_dir(out: Path, cfg: TrainConfig, resume: bool) -> None:
     stored = out / "config.json"
-    current = asdict(cfg)
     if stored.exists():
         if not resume:
             raise ConfigError(f"{out} already holds a run; use --resume or another --output-dir")
-        old = json.loads(stored.read_text())
-        ignore = ("grpo",)
-        changed = [
-            k
-            for k in current
-            if k not in ignore and old.get(k) != json.loads(json.dumps(current[k]))
-        ]
-        grpo_old = {k: v for k, v in old.get("grpo", {}).items() if k != "steps"}
-        grpo_new = {k: v for k, v in current["grpo"].items() if k != "steps"}
-        if grpo_old != json.loads(json.dumps(grpo_new)):
-            changed.append("grpo")
+        changed = config_changes(json.loads(stored.read_text()), asdict(cfg), ["grpo.steps"])
         if changed:
             raise ConfigError(
                 f"--resume with a changed config ({', '.join(changed)}); only "
@@ -70,7 +59,8 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
             from train.default_model import build_default_model
 
             shutil.rmtree(path, ignore_errors=True)
-            build_default_model(path, cfg.model.embedded)
+            names = [t.domain for t in cfg.data.tasks] + list(cfg.eval.domains)
+            build_default_model(path, cfg.model.embedded, list(dict.fromkeys(names)))
             (path / COMPLETE).touch()
         return str(path)
     try:
@@ -83,7 +73,8 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
 
 def check_lora_targets(cfg: TrainConfig, model_path: str) -> None:
     """LoRA target modules must exist in the model (checked on a meta-device copy)."""
-    if cfg.lora.target_modules == "all-linear":
+    targets = cfg.lora.options["target_modules"]
+    if targets == "all-linear":
         return
     import torch
     from transformers import AutoConfig, AutoModelForCausalLM
@@ -91,7 +82,7 @@ def check_lora_targets(cfg: TrainConfig, model_path: str) -> None:
     with torch.device("meta"):
         model = AutoModelForCausalLM.from_config(AutoConfig.from_pretrained(model_path))
     linear = {n.split(".")[-1] for n, m in model.named_modules() if isinstance(m, torch.nn.Linear)}
-    missing = [t for t in cfg.lora.target_modules if t not in linear]
+    missing = [t for t in targets if t not in linear]
     if missing:
         raise ConfigError(
             f"lora.target_modules {missing} not in the model (its linear layers: "
@@ -110,9 +101,10 @@ def run(cfg: TrainConfig, resume: bool = False) -> int:
     state = PartialState()
     out = Path(cfg.output_dir)
     check_run_dir(out, cfg, resume)
+    from data_gen.domain import scorer_for
     from rewards.functions import build_rewards
 
-    build_rewards(cfg.rewards)  # unknown names and all-zero weights fail here
+    build_rewards(cfg.rewards, scorer_for)  # unknown names and all-zero weights fail here
     base = prepare_base_model(cfg, out, state.is_main_process)
     state.wait_for_everyone()
     check_lora_targets(cfg, base)

@@ -10,6 +10,7 @@ from pathlib import Path
 import torch
 from transformers import TrainerCallback
 
+from data_gen.domain import scorer_for
 from data_gen.tasks import ActionCounts
 from rewards.functions import build_rewards
 from train.config import TrainConfig
@@ -31,16 +32,19 @@ def max_actions(cfg: TrainConfig) -> int:
     return max(max(ActionCounts.parse(p).values) for p in pools)
 
 
-def _common(cfg: TrainConfig) -> dict:
+def trainer_options(options: dict) -> dict:
+    """TRL keyword arguments of a section, with the settings every stage shares."""
     cpu = not torch.cuda.is_available()
-    return {
+    shared = {
         "use_cpu": cpu,
-        "bf16": cfg.grpo.bf16 and not cpu,
         "report_to": ["tensorboard"],
         "dataloader_num_workers": 0,
         "disable_tqdm": False,
         "save_strategy": "steps",
     }
+    merged = {**shared, **options}
+    merged["bf16"] = bool(merged.get("bf16")) and not cpu
+    return merged
 
 
 class AccuracyStop(TrainerCallback):
@@ -63,7 +67,6 @@ class AccuracyStop(TrainerCallback):
         if state.global_step % self.every:
             return
         from evals.backends import HFBackend
-        from rewards.scorers import scorer_for
 
         was_training = model.training
         model.eval()
@@ -99,24 +102,15 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
     if (final / COMPLETE).exists():
         return str(final)
     w = cfg.warm_start
+    options = trainer_options({"seed": cfg.data.seed, **w.options})
     ckpt_dir = out / "warm-start-checkpoints"
-    rows = sft_rows(pool, ActionCounts.parse(w.actions), w.steps * w.batch_size, cfg.data.seed)
+    batch = options["per_device_train_batch_size"]
+    rows = sft_rows(pool, ActionCounts.parse(w.actions), w.steps * batch, cfg.data.seed)
     args = SFTConfig(
         output_dir=str(ckpt_dir),
         max_steps=w.steps,
-        per_device_train_batch_size=w.batch_size,
-        learning_rate=w.learning_rate,
-        lr_scheduler_type=w.lr_scheduler,
-        warmup_steps=int(w.warmup_ratio * w.steps),
-        logging_steps=max(1, w.steps // 20),
-        save_steps=max(1, w.steps // 4),
-        save_total_limit=1,
-        seed=cfg.data.seed,
-        max_length=None,
-        completion_only_loss=True,
-        gradient_checkpointing=False,
         model_init_kwargs={"dtype": torch.float32},
-        **_common(cfg),
+        **options,
     )
     tokenizer = AutoTokenizer.from_pretrained(base)
     callbacks = [AccuracyStop(cfg, pool)] if w.stop_accuracy is not None else []
@@ -156,7 +150,8 @@ def build_grpo_trainer(
     from transformers import AutoTokenizer
     from trl import GRPOConfig, GRPOTrainer
 
-    g, lora = cfg.grpo, cfg.lora
+    g = cfg.grpo
+    options = trainer_options(g.options)
     fixed = ActionCounts.parse(g.actions)
 
     class Counts:  # read by the data stream at the time each row is drawn
@@ -164,46 +159,17 @@ def build_grpo_trainer(
             return curriculum.counts() if curriculum is not None else fixed
 
     dataset = IterableDataset.from_generator(
-        stream, gen_kwargs={"pool": pool, "counts": Counts(), "seed": g.seed}
+        stream, gen_kwargs={"pool": pool, "counts": Counts(), "seed": options["seed"]}
     )
-    funcs, weights = build_rewards(cfg.rewards)
+    funcs, weights = build_rewards(cfg.rewards, scorer_for)
     args = GRPOConfig(
         output_dir=str(out),
         max_steps=g.steps,
-        learning_rate=g.learning_rate,
-        lr_scheduler_type=g.lr_scheduler,
-        per_device_train_batch_size=g.per_device_batch_size,
-        gradient_accumulation_steps=g.gradient_accumulation_steps,
-        num_generations=g.num_generations,
-        max_completion_length=g.max_completion_length,
-        temperature=g.temperature,
-        top_p=g.top_p,
-        beta=g.beta,
-        loss_type=g.loss_type,
-        scale_rewards=g.scale_rewards,
-        num_iterations=g.num_iterations,
-        mask_truncated_completions=g.mask_truncated_completions,
-        save_steps=g.save_steps,
-        logging_steps=g.logging_steps,
-        log_completions=g.log_completions,
-        num_completions_to_print=0,
-        use_vllm=g.use_vllm,
-        vllm_mode=g.vllm_mode,
-        gradient_checkpointing=g.gradient_checkpointing,
-        seed=g.seed,
         reward_weights=weights,
-        shuffle_dataset=False,
-        disable_dropout=True,
         model_init_kwargs={"dtype": torch.float32 if device == "cpu" else "auto"},
-        **_common(cfg),
+        **options,
     )
-    peft_config = LoraConfig(
-        r=lora.r,
-        lora_alpha=lora.alpha,
-        lora_dropout=lora.dropout,
-        target_modules=lora.target_modules,
-        task_type="CAUSAL_LM",
-    )
+    peft_config = LoraConfig(task_type="CAUSAL_LM", **cfg.lora.options)
     hook = EvalHook(cfg, out, policy, device)
     callbacks = [hook] if curriculum is None else [CurriculumCallback(curriculum), hook]
     trainer = GRPOTrainer(

@@ -11,10 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from data_gen.minecraft import mclog
-from data_gen.minecraft.recipes import DROPS, MINERL_ITEMS, RECIPES, SMELTS, family
-from data_gen.minecraft.sim import action, move, norm_yaw, turn
-from data_gen.records import DataError, atomic_path, json_lines
+from common.errors import DataError
+from common.files import atomic_path
+from data_gen.domains.minecraft import mclog
+from data_gen.domains.minecraft.recipes import DROPS, MINERL_ITEMS, RECIPES, SMELTS, family
+from data_gen.domains.minecraft.sim import action, move, norm_yaw, turn
+from data_gen.records import json_lines
 
 TICKS_PER_BLOCK = 5  # walking speed, about 4.3 blocks/s at 20 Hz
 MINE_TICKS = 4

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import random
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 
 from PIL import ImageDraw
 
-from data_gen.config import ConfigError, check_range
+from common.config import check_range
+from common.errors import ConfigError
+from data_gen.domain import ActionDomain
 from data_gen.images import GREEN, INK, draw_text, new_canvas, png_bytes, text_size
+from rewards.scorers import choice_scorer
+from rewards.trace import step_score
 
 NAME = "shell"
 MAX_ACTIONS = 1000
@@ -154,3 +159,46 @@ def question(example: dict, style: str) -> str:
 
 STYLES = ("zero-shot", "chain-of-thought")
 CAPTION = "The shells with the numbers highlighted green are being swapped."
+
+
+# Trace: one `k. p a swap b > q` line per swap: before swap k the ball is under shell p, after
+# it under q. Restating p puts everything a step needs within a few tokens.
+_STEP = re.compile(r"(\d{1,4})\. (\d) (\d) swap (\d) > (\d)")
+
+
+def write_trace(task: dict) -> str:
+    actions, states = task["actions"], task["states"]
+    lines = [
+        f"{k}. {states[k - 1]} {actions[k - 1]} > {states[k]}" for k in range(1, len(actions) + 1)
+    ]
+    return "\n".join([*lines, f"FINAL ANSWER: {task['target']}"])
+
+
+def check_trace(text: str, row: dict) -> float | None:
+    actions, states = row["actions"], row["states"]
+    written = (
+        (int(m[1]), (int(m[2]), f"{m[3]} swap {m[4]}", int(m[5]))) for m in _STEP.finditer(text)
+    )
+    expected = [
+        (int(states[k - 1]), actions[k - 1], int(states[k])) for k in range(1, len(actions) + 1)
+    ]
+    return step_score(written, expected)
+
+
+class ShellDomain(ActionDomain):
+    name = NAME
+    config_cls = ShellConfig
+    scorer = choice_scorer(lambda row: int(row.get("n_shells") or 3), trace=check_trace)
+    hub = ("vanyacohen/MET-Bench-Shell", "69dc45b9a0bbf57c3104fca0fc647669bdbf744a")
+    hub_image_columns = (("image_actions", "images"),)
+    row_fields = ("n_shells",)
+    tokenizer_records = 400
+    caption = CAPTION
+
+    generate = staticmethod(generate)
+    instructions = staticmethod(instructions)
+    question = staticmethod(question)
+    write_trace = staticmethod(write_trace)
+
+
+DOMAIN = ShellDomain()

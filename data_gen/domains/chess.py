@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import random
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -13,8 +14,12 @@ import chess
 import chess.pgn
 from PIL import ImageDraw
 
-from data_gen.config import ConfigError, check_range
+from common.config import check_range
+from common.errors import ConfigError
+from data_gen.domain import ActionDomain
 from data_gen.images import GREEN, INK, RED, draw_text, new_canvas, png_bytes, text_size
+from rewards.scorers import chess_scorer
+from rewards.trace import step_score
 
 NAME = "chess"
 MAX_ACTIONS = 1000
@@ -446,3 +451,40 @@ def question(example: dict, style: str) -> str:
             f"unknown chess prompt style {style!r} (choose from {', '.join(_QUESTIONS)})"
         )
     return _QUESTIONS[style]
+
+
+# Trace: one `BOARD_AFTER_MOVE_k: <placement FEN>` line per move (the MET-Bench fen-trace style).
+_STEP = re.compile(r"BOARD_AFTER_MOVE_(\d{1,4})\s*:\s*\[?\s*([^\s\]]+)")
+
+
+def write_trace(task: dict) -> str:
+    states = task["states"]
+    lines = [
+        f"BOARD_AFTER_MOVE_{k}: {states[k].split()[0]}" for k in range(1, len(task["actions"]) + 1)
+    ]
+    return "\n".join([*lines, f"FINAL ANSWER: {task['target']}"])
+
+
+def check_trace(text: str, row: dict) -> float | None:
+    states = row["states"]
+    expected = [states[k].split()[0] for k in range(1, len(row["actions"]) + 1)]
+    return step_score(((int(m[1]), m[2]) for m in _STEP.finditer(text)), expected)
+
+
+class ChessDomain(ActionDomain):
+    name = NAME
+    config_cls = ChessConfig
+    scorer = chess_scorer(trace=check_trace)
+    styles = tuple(_QUESTIONS)
+    hub = ("vanyacohen/MET-Bench-Chess", "904aa58057bf84e0521424f8578f1cae6e6a8ac6")
+    hub_image_columns = (("image_actions", "images"),)
+    tokenizer_records = 100
+    caption = CAPTION
+
+    generate = staticmethod(generate)
+    instructions = staticmethod(instructions)
+    question = staticmethod(question)
+    write_trace = staticmethod(write_trace)
+
+
+DOMAIN = ChessDomain()

@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
+import json
+import math
 import types
 import typing
+from collections.abc import Iterable
 from typing import Any, TypeVar
 
+from common.errors import ConfigError
+
 T = TypeVar("T")
-
-
-class ConfigError(ValueError):
-    """A bad setting; the message is one line that says what to change."""
 
 
 def check_range(name: str, value: int, low: int, high: int) -> None:
@@ -24,7 +26,7 @@ def _field_types(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
-def _coerce(value: Any, hint: Any, where: str) -> Any:
+def coerce(value: Any, hint: Any, where: str) -> Any:
     """Check `value` against a simple type hint, converting int to float where allowed."""
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
@@ -38,7 +40,7 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
             if arg is type(None):
                 continue
             try:
-                return _coerce(value, arg, where)
+                return coerce(value, arg, where)
             except ConfigError as exc:
                 errors.append(str(exc))
         raise ConfigError(errors[0] if errors else f"{where}: bad value {value!r}")
@@ -51,16 +53,18 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"{where} must be a list, got {value!r}")
         item = args[0] if args else Any
-        return [_coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value)]
+        return [coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value)]
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{where} must be a mapping, got {value!r}")
         val_hint = args[1] if len(args) == 2 else Any
-        return {str(k): _coerce(v, val_hint, f"{where}.{k}") for k, v in value.items()}
+        return {str(k): coerce(v, val_hint, f"{where}.{k}") for k, v in value.items()}
     if dataclasses.is_dataclass(hint):
         return from_dict(hint, value, where)
     if hint is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise ConfigError(f"{where} must be a finite number, got {value!r}")
             return float(value)
         raise ConfigError(f"{where} must be a number, got {value!r}")
     if hint is int:
@@ -78,18 +82,39 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
     return value
 
 
+def closest(name: str, candidates: Iterable[str]) -> str:
+    """' (did you mean X?)' for the closest candidate, or ''."""
+    match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return f" (did you mean {match[0]!r}?)" if match else ""
+
+
+def unknown_key(where: str, key: str, known: Iterable[str]) -> ConfigError:
+    known = list(known)
+    hint = closest(key, known) or f" (known: {', '.join(known)})"
+    return ConfigError(f"{where}: unknown key {key!r}{hint}")
+
+
 def from_dict(cls: type[T], data: Any, where: str = "config") -> T:
-    """Build dataclass `cls` from a mapping, rejecting unknown keys and mistyped values."""
+    """Build dataclass `cls` from a mapping, rejecting unknown keys and mistyped values.
+
+    A field with metadata `rest=check` takes every key the class does not declare, each
+    checked and coerced by `check(key, value, where, declared names)` (pass-through
+    options)."""
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
     hints = _field_types(cls)
-    names = [f.name for f in dataclasses.fields(cls) if f.init]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(names)})")
-    kwargs = {k: _coerce(v, hints[k], f"{where}.{k}") for k, v in data.items()}
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    rest = next((f for f in fields if f.metadata.get("rest")), None)
+    names = [f.name for f in fields if f is not rest]
+    unknown = sorted(set(map(str, data)) - set(names))
+    if unknown and rest is None:
+        raise unknown_key(where, unknown[0], names)
+    kwargs = {k: coerce(v, hints[k], f"{where}.{k}") for k, v in data.items() if k in names}
+    if rest is not None:
+        check = rest.metadata["rest"]
+        kwargs[rest.name] = {k: check(k, data[k], f"{where}.{k}", names) for k in unknown}
     obj = cls(**kwargs)
     validate = getattr(obj, "validate", None)
     if validate is not None:
@@ -141,3 +166,19 @@ def from_namespace(cls: type[T], namespace: argparse.Namespace) -> T:
         if getattr(namespace, f.name, None) is not None
     }
     return from_dict(cls, values, where="option")
+
+
+def config_changes(stored: dict, current: dict, may_change: Iterable[str] = ()) -> list[str]:
+    """Top-level keys whose values differ between a stored run config and the current one
+    (after a JSON round trip); `may_change` lists keys, or `section.key`s, that may differ."""
+    current = json.loads(json.dumps(current))
+    allowed = set(may_change)
+
+    def strip(config: dict, key: str) -> object:
+        value = config.get(key)
+        if isinstance(value, dict):
+            value = {k: v for k, v in value.items() if f"{key}.{k}" not in allowed}
+        return value
+
+    keys = sorted(set(stored) | set(current))
+    return [k for k in keys if k not in allowed and strip(stored, k) != strip(current, k)]

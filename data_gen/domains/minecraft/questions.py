@@ -7,9 +7,9 @@ import json
 import random
 from collections.abc import Iterator
 
-from data_gen.minecraft import mclog
-from data_gen.minecraft.recipes import RECIPES, SMELTS, requirements
-from data_gen.minecraft.sim import Simulator, facing, heading, norm_yaw
+from data_gen.domains.minecraft import mclog
+from data_gen.domains.minecraft.recipes import RECIPES, SMELTS, requirements
+from data_gen.domains.minecraft.sim import Simulator, facing, heading, norm_yaw
 from data_gen.procedures import StepDAG
 
 HEADINGS = ["north", "east", "south", "west"]
@@ -222,7 +222,7 @@ def _station_ok(ep: mclog.Episode, k: int, station: str) -> bool:
 
 def sim_episode(split: str, seed: int, j: int, goal: str | None, noise: float) -> mclog.Episode:
     """Episode j of a split: seeded by (split, seed, j), so splits never share an episode."""
-    from data_gen.minecraft.sim import episode
+    from data_gen.domains.minecraft.sim import episode
 
     ep_seed = random.Random(f"minecraft/{split}/{seed}/{j}").getrandbits(31)
     init, steps, sim = episode(ep_seed, goal, noise)

@@ -8,8 +8,10 @@ import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 
-from data_gen.minecraft.recipes import ITEMS
-from data_gen.records import DataError, atomic_path, json_lines
+from common.errors import DataError
+from common.files import atomic_path
+from data_gen.domains.minecraft.recipes import ITEMS
+from data_gen.records import json_lines
 
 SCHEMA = "mclog/1"
 STATE_FIELDS = ("pos", "yaw", "pitch", "equipped", "health", "food")
