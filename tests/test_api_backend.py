@@ -145,7 +145,12 @@ def test_api_run_scores_exactly_what_the_server_answered(server, tmp_path):
     assert summary["accuracy"] == correct / 40 and summary["errors"] == 0
     for path in out.iterdir():
         assert KEY not in path.read_text()
-    assert task_messages  # prompts come from the shared prompt builder
+    # the server saw exactly the paper prompts of the selected examples
+    from evals.metbench_run import MetbenchOptions, plan
+
+    (chosen,) = plan(MetbenchOptions(domains=["shell"], actions=[4], limit=40))
+    expected = {task_messages(e, "shell", "text", "paper")[0]["content"] for e in chosen.examples}
+    assert set(server.answers) == expected
 
 
 @pytest.mark.parametrize("server", ["flaky"], indirect=True)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import chess
 from hypothesis import HealthCheck, given, settings
@@ -109,9 +108,7 @@ def test_rewards_on_empty_huge_and_nested_inputs():
         "\u212a/" * 500_000,
         "1. 1 1 swap 2 > 2\n" * 60_000,
     ]:
-        start = time.perf_counter()
-        _check_all(text)
-        assert time.perf_counter() - start < 60  # linear time, not a hang
+        _check_all(text)  # a hang fails on pytest's timeout; speed: benchmarks/bench_rewards.py
 
 
 tokens = st.one_of(

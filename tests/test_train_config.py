@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from common.config import from_dict
 from common.errors import ConfigError
 from train.config import TrainConfig, load_config
 from train.main import main
@@ -93,3 +94,53 @@ def test_generation_batch_counts_every_process(monkeypatch):
     with pytest.raises(ConfigError, match="x 2 process"):
         from_dict(TrainConfig, {"grpo": {"per_device_train_batch_size": 3, "num_generations": 4}})
     from_dict(TrainConfig, {"grpo": {"per_device_train_batch_size": 2, "num_generations": 4}})
+
+
+def test_trl_and_peft_options_pass_through_with_checked_names():
+    cfg = from_dict(
+        TrainConfig,
+        {
+            "grpo": {"loss_type": "grpo", "epsilon_high": 0.28, "steps": 3},
+            "warm_start": {"weight_decay": 0.01},
+            "lora": {"r": 8, "use_rslora": True},
+        },
+    )
+    assert cfg.grpo.options["loss_type"] == "grpo" and cfg.grpo.options["epsilon_high"] == 0.28
+    assert cfg.warm_start.options["weight_decay"] == 0.01
+    assert cfg.lora.options["use_rslora"] is True and cfg.lora.options["lora_alpha"] == 32
+    with pytest.raises(ConfigError, match="did you mean 'loss_type'"):
+        from_dict(TrainConfig, {"grpo": {"los_type": "grpo"}})
+    with pytest.raises(ConfigError, match="finite"):
+        from_dict(TrainConfig, {"grpo": {"learning_rate": float("inf")}})
+    with pytest.raises(ConfigError, match="set by the project"):
+        from_dict(TrainConfig, {"grpo": {"max_steps": 5}})
+    with pytest.raises(ConfigError, match="must be an integer"):
+        from_dict(TrainConfig, {"grpo": {"num_generations": "eight"}})
+
+
+def test_held_out_examples_follow_per_domain_limits():
+    from train.data import TaskPool, held_out_fingerprints
+
+    cfg = from_dict(
+        TrainConfig,
+        {
+            "data": {"tasks": [{"domain": "shell", "options": {"actions": 6}}], "records": 3000},
+            "eval": {"domains": ["shell"], "actions": [6], "limit": 500, "limits": {"shell": 800}},
+        },
+    )
+    from evals.metbench_run import plan
+
+    (selection,) = plan(cfg.eval.metbench())
+    scored = {e["fingerprint"] for e in selection.examples}
+    assert len(scored) == 800
+    exclude = held_out_fingerprints(cfg.eval)
+    assert scored <= exclude
+    import random
+
+    from data_gen.domain import get_domain
+    from data_gen.tasks import ActionCounts
+
+    pool = TaskPool(cfg.data, 6, exclude)
+    rng, shell = random.Random(0), get_domain("shell")
+    drawn = {shell.fingerprint(pool.task(rng, ActionCounts((6,))), 6) for _ in range(3000)}
+    assert len(drawn) > 800 and not drawn & scored

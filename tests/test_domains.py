@@ -1,0 +1,162 @@
+"""The contract every registered domain keeps (parametrized over the registry)."""
+
+from __future__ import annotations
+
+import ast
+import json
+from pathlib import Path
+
+import pytest
+
+from data_gen.cli import main as data_gen_main
+from data_gen.domain import domains, get_domain, scorer_for, task_messages
+from data_gen.tasks import ActionCounts, select_examples, training_tasks
+from rewards.functions import reward_func
+from rewards.metbench import summarize
+
+ROOT = Path(__file__).resolve().parent.parent
+NAMES = sorted(domains())
+N = 40
+
+
+def _config(spec, **extra):
+    options = {"actions": 12} if spec.takes("actions") else {}
+    return spec.config(**options, **extra)
+
+
+def _tasks(spec, split="test", n=N):
+    records = spec.generate(_config(spec), split, 3, n)
+    return [spec.cut(r, 6 if spec.has_actions else None) for r in records]
+
+
+def test_the_built_in_domains_are_registered():
+    assert {"boxes", "chess", "minecraft", "shell"} <= set(NAMES)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_same_seed_same_records_other_seed_other_records(name):
+    spec = get_domain(name)
+    a = [json.dumps(r, default=str) for r in spec.generate(_config(spec), "train", 5, 10)]
+    b = [json.dumps(r, default=str) for r in spec.generate(_config(spec), "train", 5, 10)]
+    c = [json.dumps(r, default=str) for r in spec.generate(_config(spec), "train", 6, 10)]
+    later = [json.dumps(r, default=str) for r in spec.generate(_config(spec), "train", 5, 4, 6)]
+    assert a == b and a != c and later == a[6:]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_training_tasks_share_no_fingerprint_with_the_test_selection(name):
+    spec = get_domain(name)
+    n = 6 if spec.has_actions else None
+    selected = select_examples(spec.generate(_config(spec), "test", 0, 400), spec, 150, n)
+    held_out = {e["fingerprint"] for e in selected}
+    train = list(spec.generate(_config(spec), "train", 0, 400))
+    tasks = list(training_tasks(train, spec, ActionCounts((n or 1,)), exclude=held_out))
+    assert len(held_out) == 150 and len(tasks) > 300
+    assert not {t["fingerprint"] for t in tasks} & held_out
+
+
+def _rows(spec, tasks):
+    return [dict(t, domain=spec.name, target=str(t["target"])) for t in tasks]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_oracle_scores_one_and_a_wrong_answer_zero(name):
+    spec = get_domain(name)
+    tasks = _tasks(spec)
+    oracle = [spec.write_trace(t) for t in tasks]
+    # a wrong answer: the oracle of another task with a different target
+    wrong = [
+        next(spec.write_trace(o) for o in tasks if str(o["target"]) != str(t["target"]))
+        for t in tasks
+    ]
+    rows = _rows(spec, tasks)
+    columns = {k: [r.get(k) for r in rows] for k in {k for r in rows for k in r}}
+    correctness = reward_func("correctness", scorer_for)
+    assert correctness(None, oracle, **columns) == [1.0] * N
+    assert correctness(None, wrong, **columns) == [0.0] * N
+    right = summarize([dict(r, response=o) for r, o in zip(rows, oracle, strict=True)], spec.scorer)
+    assert right["accuracy"] == 1.0 and right["invalid_pred_count"] == 0
+    bad = summarize([dict(r, response=w) for r, w in zip(rows, wrong, strict=True)], spec.scorer)
+    assert bad.get("exact_match", bad["accuracy"]) == 0.0 and bad["invalid_pred_count"] == 0
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_trace_round_trips_through_its_checker(name):
+    spec = get_domain(name)
+    if spec.scorer.trace is None:
+        pytest.skip(f"{name} has no step trace")
+    for task in _tasks(spec, n=10):
+        trace = spec.write_trace(task)
+        assert spec.scorer.trace(trace, task) == 1.0
+        lines = trace.splitlines()
+        assert spec.scorer.trace("\n".join(lines[1:]), task) < 1.0  # a missing step counts
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_paper_and_training_prompts_end_with_the_question(name):
+    spec = get_domain(name)
+    task = _tasks(spec, n=1)[0]
+    for style in spec.styles:
+        (message,) = task_messages(task, spec, "text", style)
+        text = message["content"]
+        assert text.rstrip().endswith(
+            spec.messages(task, "text", style)[0]["content"].strip()[-60:]
+        )
+        assert "FINAL ANSWER" in text.strip().splitlines()[-1]
+    assert task_messages(task, spec, "text", "paper") == task_messages(
+        task, spec, "text", spec.paper_style
+    )
+    assert task_messages(task, spec, "text", "training").rstrip().endswith("?")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_bad_options_give_one_line_errors(name, tmp_path, capsys):
+    spec = get_domain(name)
+    out = str(tmp_path / "x.jsonl")
+    assert data_gen_main([name, "--split", "test", "--n", "0", "--out", out]) == 2
+    option = "--actions" if spec.takes("actions") else "--noise"
+    value = "0" if spec.takes("actions") else "7"
+    assert data_gen_main([name, "--split", "test", "--n", "2", option, value, "--out", out]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("error:") for line in err)
+
+
+def _project_imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names.add(node.module.split(".")[0])
+    return names & {"common", "data_gen", "rewards", "evals", "train"}
+
+
+@pytest.mark.parametrize(
+    "package,allowed",
+    [
+        ("common", {"common"}),
+        ("rewards", {"rewards", "common"}),
+        ("data_gen", {"data_gen", "rewards", "common"}),
+        ("evals", {"evals", "data_gen", "rewards", "common"}),
+    ],
+)
+def test_imports_run_one_way(package, allowed):
+    for path in sorted((ROOT / package).rglob("*.py")):
+        extra = _project_imports(path) - allowed
+        assert not extra, f"{path.relative_to(ROOT)} imports {sorted(extra)}"
+
+
+def test_no_name_switch_outside_the_domain_modules():
+    import re
+    import subprocess
+
+    found = subprocess.run(
+        ["git", "grep", "-nE", r"== *['\"](chess|shell|minecraft|boxes)['\"]"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    ).stdout.splitlines()
+    outside = [
+        line for line in found if not re.match(r"(tests/|data_gen/domains/)", line.split(":")[0])
+    ]
+    assert outside == []
