@@ -104,8 +104,14 @@ def _trace(text: str, row: dict, scorer: Scorer) -> float | None:
 
 def _official(text: str, row: dict, scorer: Scorer) -> float:
     """The benchmark's own per-example score (no anti-hedging rule): for logging."""
-    result = scorer.example_metrics(row, text)
-    return result["successes"] / result["trials"] if result["trials"] else 0.0
+    answer = scorer.parse(text, row)
+    if answer is None:
+        return 0.0
+    return (
+        scorer.partial(answer, row)
+        if scorer.official_partial
+        else float(scorer.correct(answer, row))
+    )
 
 
 def _parsed(text: str, row: dict, scorer: Scorer) -> float:

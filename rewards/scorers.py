@@ -30,6 +30,7 @@ class Scorer:
     ci: Literal["wilson", "clustered"] = "wilson"  # 95% interval of the summary
     trace: Callable[[str, dict], float | None] | None = None  # share of trace steps right
     answer_line: bool = True  # the strict format is one FINAL ANSWER line, last
+    official_partial: bool = False  # the benchmark's per-example score is the partial credit
 
     def example_metrics(self, row: dict, response: object) -> dict:
         if self.metrics is not None:
@@ -82,6 +83,7 @@ def chess_scorer(trace: Callable[[str, dict], float | None] | None = None) -> Sc
         ),
         ci="clustered",
         trace=trace,
+        official_partial=True,
     )
 
 

@@ -160,3 +160,16 @@ def test_no_name_switch_outside_the_domain_modules():
         line for line in found if not re.match(r"(tests/|data_gen/domains/)", line.split(":")[0])
     ]
     assert outside == []
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_official_score_reward_equals_the_benchmark_per_example_score(name):
+    spec = get_domain(name)
+    tasks = _tasks(spec, n=20)
+    rows = _rows(spec, tasks)
+    answers = [spec.write_trace(t) for t in tasks[1:]] + [spec.write_trace(tasks[0])]
+    columns = {k: [r.get(k) for r in rows] for k in {k for r in rows for k in r}}
+    got = reward_func("official_score", scorer_for)(None, answers, **columns)
+    for row, answer, value in zip(rows, answers, got, strict=True):
+        m = spec.scorer.example_metrics(row, answer)
+        assert value == pytest.approx(m["successes"] / m["trials"])
