@@ -8,6 +8,7 @@ prompt, in order: `{"response", "finish_reason", "usage"}` on success, or `{"err
 
 from __future__ import annotations
 
+import http.client
 import json
 import os
 import random
@@ -27,12 +28,39 @@ Prompt = str | list[dict]
 ABORT_STATUS = (400, 401, 402, 403, 404)  # not worth retrying: stop the run
 
 
-class BackendError(Exception):
-    """A request failure with an HTTP status code, when there is one."""
+AUTH_STATUS = (401, 403)  # the key was refused: the run stops with a one-line message
+MAX_RETRY_AFTER = 300.0  # seconds; a longer Retry-After is capped
 
-    def __init__(self, message: str, status_code: int | None = None) -> None:
+
+class BackendError(Exception):
+    """A request failure with an HTTP status code and a Retry-After delay, when there are."""
+
+    def __init__(
+        self, message: str, status_code: int | None = None, retry_after: float | None = None
+    ) -> None:
         super().__init__(message)
         self.status_code = status_code
+        self.retry_after = retry_after
+
+
+def retry_after_seconds(value: str | None) -> float | None:
+    """A Retry-After header (seconds or an HTTP date) as seconds from now, capped."""
+    if not value:
+        return None
+    value = value.strip()
+    try:
+        seconds = float(value)
+    except ValueError:
+        from email.utils import parsedate_to_datetime
+
+        try:
+            when = parsedate_to_datetime(value)
+        except (TypeError, ValueError):
+            return None
+        seconds = when.timestamp() - time.time()
+    if seconds != seconds:  # NaN
+        return None
+    return min(max(seconds, 0.0), MAX_RETRY_AFTER)
 
 
 def message_text(messages: Prompt) -> str:
@@ -317,9 +345,11 @@ class APIBackend:
             with urllib.request.urlopen(request, timeout=self.timeout) as response:
                 payload = response.read()
         except urllib.error.HTTPError as exc:
-            raise BackendError(f"HTTP {exc.code}", exc.code) from None
-        except (urllib.error.URLError, TimeoutError, ConnectionError) as exc:
-            raise BackendError(f"connection failed: {type(exc).__name__}") from None
+            delay = retry_after_seconds(exc.headers.get("Retry-After") if exc.headers else None)
+            raise BackendError(f"HTTP {exc.code}", exc.code, delay) from None
+        except (urllib.error.URLError, OSError, http.client.HTTPException) as exc:
+            # refused or reset connections, timeouts, truncated bodies, non-HTTP replies
+            raise BackendError(f"transport failed: {type(exc).__name__}") from None
         try:
             data = json.loads(payload)
             choice = data["choices"][0]
@@ -344,14 +374,25 @@ class APIBackend:
                 if final:
                     if status in ABORT_STATUS:
                         self.stop.set()
+                        if status in AUTH_STATUS:
+                            self.refused = status
                     return {
                         "error": "APIError",
                         "status_code": status,
                         "error_detail": str(exc)[:500],
                     }
-                time.sleep(self.backoff * 2**attempt * (0.5 + random.random()))
+                delay = self.backoff * 2**attempt * (0.5 + random.random())
+                time.sleep(max(delay, exc.retry_after or 0.0))
         raise AssertionError("unreachable")
+
+    refused: int | None = None
 
     def generate(self, prompts: Sequence[Prompt]) -> list[dict]:
         with ThreadPoolExecutor(max_workers=self.workers) as pool:
-            return list(pool.map(self._one, prompts))
+            results = list(pool.map(self._one, prompts))
+        if self.refused is not None:
+            raise ConfigError(
+                f"the server refused the API key from ${self.api_key_env} "
+                f"(HTTP {self.refused}); rows finished so far are saved"
+            )
+        return results

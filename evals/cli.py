@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from collections.abc import Sequence
 
@@ -96,6 +97,8 @@ def _check_backend_options(args: argparse.Namespace) -> None:
         args.max_tokens = 4096 if args.backend == "api" else 512
     if args.max_tokens < 1 or args.workers < 1 or args.batch_size < 1 or args.retries < 0:
         raise ConfigError("--max-tokens, --workers and --batch-size must be positive")
+    if not (args.timeout > 0 and math.isfinite(args.timeout)):
+        raise ConfigError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     if args.temperature != "omit":
         try:
             if not 0 <= float(args.temperature) <= 2:

@@ -172,14 +172,114 @@ def test_retries_and_garbage_become_error_rows_then_resume_fixes_them(server, tm
 
 
 @pytest.mark.parametrize("server", ["unauthorised"], indirect=True)
-def test_unauthorised_stops_the_run_with_aborted_rows(server, tmp_path):
+def test_unauthorised_stops_the_run_naming_the_key_variable(server, tmp_path):
     out = tmp_path / "denied"
     proc = _run(server, out)
-    assert proc.returncode == 1
-    rows = _rows(out)
-    assert len(rows) == 40 and all(r.get("error") in ("APIError", "Aborted") for r in rows)
-    assert any(r["status_code"] == 401 for r in rows)
+    assert proc.returncode == 2
+    (line,) = proc.stderr.strip().splitlines()
+    assert "LOOPBACK_KEY" in line and "401" in line and KEY not in line
     assert sum(server.seen.values()) < 40  # the rest were never sent
+
+
+class RawServer:
+    """A TCP server on loopback that answers every request with the same raw bytes."""
+
+    def __init__(self, reply: bytes) -> None:
+        import socket
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(16)
+        self.url = f"http://127.0.0.1:{self.sock.getsockname()[1]}/v1"
+        self.reply = reply
+        self.count = 0
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self):
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+            with conn:
+                conn.settimeout(5)
+                data = b""
+                while b"\r\n\r\n" not in data:
+                    data += conn.recv(65536)
+                head, _, body = data.partition(b"\r\n\r\n")
+                length = int(head.lower().split(b"content-length:")[1].split(b"\r\n")[0])
+                while len(body) < length:
+                    body += conn.recv(65536)
+                self.count += 1
+                conn.sendall(self.reply)
+
+
+OK_BODY = json.dumps({"choices": [{"message": {"content": "FINAL ANSWER: 2"}}]}).encode()
+
+
+@pytest.mark.parametrize(
+    "reply,detail",
+    [
+        (
+            b"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: 500\r\n\r\n"
+            + OK_BODY[:20],
+            "IncompleteRead",
+        ),
+        (b"SSH-2.0-OpenSSH_9.2\r\n", "BadStatusLine"),
+        (b"", "RemoteDisconnected"),
+    ],
+)
+def test_transport_failures_become_error_rows_after_retries(monkeypatch, reply, detail):
+    monkeypatch.setenv("K", KEY)
+    server = RawServer(reply)
+    backend = APIBackend("m", base_url=server.url, api_key_env="K", retries=2, backoff=0.01)
+    (row,) = backend.generate(["hello"])
+    assert row["error"] == "APIError" and detail in row["error_detail"]
+    assert server.count == 3  # the first try and two retries
+
+
+def test_retry_after_is_honoured(monkeypatch):
+    import time
+
+    monkeypatch.setenv("K", KEY)
+    times = []
+
+    class Handler(BaseHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+        def do_POST(self):
+            self.rfile.read(int(self.headers["Content-Length"]))
+            times.append(time.monotonic())
+            if len(times) == 1:
+                self.send_response(429)
+                self.send_header("Retry-After", "2")
+                self.send_header("Content-Length", "0")
+                self.end_headers()
+                return
+            self.send_response(200)
+            self.send_header("Content-Length", str(len(OK_BODY)))
+            self.end_headers()
+            self.wfile.write(OK_BODY)
+
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    url = f"http://127.0.0.1:{httpd.server_address[1]}/v1"
+    backend = APIBackend("m", base_url=url, api_key_env="K", retries=2, backoff=0.01)
+    (row,) = backend.generate(["hello"])
+    httpd.shutdown()
+    assert row["response"] == "FINAL ANSWER: 2"
+    assert len(times) == 2 and times[1] - times[0] >= 2.0
+
+
+@pytest.mark.parametrize("value", ["-1", "0", "nan"])
+def test_bad_timeouts_are_one_line_errors(value, tmp_path):
+    env = dict(os.environ, K=KEY)
+    argv = [sys.executable, "-m", "evals", "metbench", "run", "--backend", "api", "--model", "m"]
+    argv += ["--api-key-env", "K", "--timeout", value, "--output", str(tmp_path / "x")]
+    proc = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--timeout" in proc.stderr
+    assert not (tmp_path / "x").exists()
 
 
 def test_missing_key_and_bad_url_are_config_errors(monkeypatch):
