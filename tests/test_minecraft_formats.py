@@ -52,7 +52,7 @@ def test_vpt_round_trip_gives_back_the_same_states(tmp_path):
 def test_minerl_loader_accepts_both_equipped_key_spellings(tmp_path):
     ep = sim_episode("train", 0, 1, "stone_pickaxe", 0.0)
     stream = formats.export_minerl(ep, tmp_path / "v4_a")
-    data = dict(np.load(stream / "rendered.npz", allow_pickle=True))
+    data = dict(np.load(stream / "rendered.npz", allow_pickle=False))
     dotted = formats.load_minerl(stream)
     data["observation$equipped_items$mainhand$type"] = data.pop(
         "observation$equipped_items.mainhand.type"
@@ -65,7 +65,7 @@ def test_minerl_loader_accepts_both_equipped_key_spellings(tmp_path):
 
 def test_minerl_arrays_have_the_v04_shapes(tmp_path):
     stream = formats.export_minerl(EPISODES[0], tmp_path / "v4_b")
-    data = np.load(stream / "rendered.npz", allow_pickle=True)
+    data = np.load(stream / "rendered.npz", allow_pickle=False)
     meta = json.loads((stream / "metadata.json").read_text())
     steps = meta["duration_steps"]
     assert len(data["observation$inventory$log"]) == steps + 1  # observations: T + 1
@@ -124,7 +124,7 @@ def test_a_truncated_jsonl_line_names_the_file_and_line(tmp_path, fmt):
 
 def test_an_npz_missing_keys_or_with_an_unknown_item_names_the_key(tmp_path):
     stream = formats.export_minerl(EPISODES[0], tmp_path / "v4_d")
-    data = dict(np.load(stream / "rendered.npz", allow_pickle=True))
+    data = dict(np.load(stream / "rendered.npz", allow_pickle=False))
     np.savez(stream / "rendered.npz", **{k: v for k, v in data.items() if k != "reward"})
     with pytest.raises(DataError, match=r"rendered.npz: missing key reward"):
         formats.load_minerl(stream)
@@ -192,3 +192,28 @@ def test_metbench_rows_load_as_one_step_episodes():
     assert ep.steps[0]["action"]["text"] == "Craft 4 planks"
     with pytest.raises(DataError, match=r"rows:1: not a MET-Bench Minecraft row"):
         formats.load_metbench_rows([{"example_id": "x"}])
+
+
+class _Payload:
+    """Unpickling this object would create the file named by `path`."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_a_pickle_in_an_npz_is_refused_and_never_run(tmp_path):
+    stream = formats.export_minerl(EPISODES[0], tmp_path / "v4_p")
+    data = dict(np.load(stream / "rendered.npz", allow_pickle=False))
+    marker = tmp_path / "pwned"
+    data["action$forward"] = np.array([_Payload(str(marker))], dtype=object)
+    np.savez(stream / "rendered.npz", **data)
+    with pytest.raises(DataError, match=r"rendered.npz: cannot read .*pickle"):
+        formats.load_minerl(stream)
+    assert not marker.exists()
+    import pickle
+
+    pickle.loads(pickle.dumps(_Payload(str(marker))))  # the payload is live when unpickled
+    assert marker.exists()

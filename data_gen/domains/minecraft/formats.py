@@ -98,7 +98,7 @@ def export_minerl(ep: mclog.Episode, stream_dir: str | os.PathLike) -> Path:
         arrays[f"observation$inventory${item}"] = np.array(col, dtype=np.int32)
     equipped = [s.get("equipped") or "air" for s in all_states]
     arrays[EQUIPPED_KEYS[0]] = np.array(
-        [e if e in EQUIP_TYPES else "other" for e in equipped], dtype=object
+        [e if e in EQUIP_TYPES else "other" for e in equipped], dtype=str
     )
     arrays["observation$equipped_items.mainhand.damage"] = np.zeros(len(all_states), np.int32)
     arrays["observation$equipped_items.mainhand.maxDamage"] = np.zeros(len(all_states), np.int32)
@@ -106,7 +106,7 @@ def export_minerl(ep: mclog.Episode, stream_dir: str | os.PathLike) -> Path:
         arrays[f"action${key}"] = np.array([t.get(key, 0) for t in ticks], dtype=np.int64)
     arrays["action$camera"] = np.array([t.get("camera", (0.0, 0.0)) for t in ticks], np.float32)
     for key in ENUMS:
-        arrays[f"action${key}"] = np.array([t.get(key, "none") for t in ticks], dtype=object)
+        arrays[f"action${key}"] = np.array([t.get(key, "none") for t in ticks], dtype=str)
     got = set(ep.initial["inventory"])  # the sparse reward pays on first acquisition
     reward = []
     for s in states:
@@ -140,7 +140,9 @@ def load_minerl(
     npz_path = stream_dir / "rendered.npz"
     try:
         meta = json.loads((stream_dir / "metadata.json").read_text())
-        data = dict(np.load(npz_path, allow_pickle=True))
+        # never unpickle: a user's file could run code on load
+        with np.load(npz_path, allow_pickle=False) as archive:
+            data = {key: archive[key] for key in archive.files}
     except FileNotFoundError as exc:
         raise DataError(f"{exc.filename}: no such file") from None
     except (OSError, ValueError) as exc:
