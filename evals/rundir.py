@@ -7,6 +7,7 @@ is compacted to one row per example before new rows are added.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -27,42 +28,46 @@ def code_sha256() -> str:
     return digest.hexdigest()
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 class RunDir:
+    """A run folder, locked for one process at a time with `flock` on the folder itself:
+    the lock is atomic and the kernel drops it when its process dies, so a killed run never
+    blocks the folder. `.running` holds the owner's pid, for the message only."""
+
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.lock = self.path / ".running"
+        self._fd: int | None = None
 
     def __enter__(self) -> RunDir:
-        self.path.mkdir(parents=True, exist_ok=True)
-        for _ in range(2):
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDONLY)
+        except OSError as exc:
+            raise ConfigError(f"cannot use {self.path} as a run folder: {exc.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
             try:
-                fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600)
-            except FileExistsError:
-                try:
-                    pid = int(self.lock.read_text().strip() or 0)
-                except (OSError, ValueError):
-                    pid = 0
-                if pid and _pid_alive(pid) and pid != os.getpid():
-                    raise ConfigError(f"{self.path} is in use by process {pid}") from None
-                self.lock.unlink(missing_ok=True)  # left by a killed run
-                continue
-            with os.fdopen(fd, "w") as handle:
-                handle.write(str(os.getpid()))
-            return self
-        raise ConfigError(f"cannot lock {self.path}")
+                owner = self.lock.read_text().strip() or "another process"
+            except OSError:
+                owner = "another process"
+            raise ConfigError(f"{self.path} is in use by process {owner}") from None
+        self._fd = fd
+        try:
+            self.lock.write_text(str(os.getpid()))
+        except OSError as exc:
+            self.__exit__()
+            raise ConfigError(f"{self.path} is not writable: {exc.strerror}") from None
+        return self
 
     def __exit__(self, *exc: object) -> None:
+        if self._fd is None:
+            return
         self.lock.unlink(missing_ok=True)
+        fcntl.flock(self._fd, fcntl.LOCK_UN)
+        os.close(self._fd)
+        self._fd = None
 
     def check_config(self, config: dict, resume: bool) -> None:
         """Write config.json, or on resume require the stored one to match."""

@@ -273,3 +273,44 @@ def test_minecraft_runs_offline_on_the_generated_test_split(tiny_model, tmp_path
     assert summary["minecraft/text"]["count"] == 5
     manifest = json.loads((out / "minecraft-selection.json").read_text())
     assert manifest["dataset"] == "generated:minecraft"
+
+
+def _race(worker: int, root: str, trials: int, barrier, results) -> None:
+    from common.errors import ConfigError
+    from evals.rundir import RunDir
+
+    for trial in range(trials):
+        barrier.wait()
+        rundir = RunDir(f"{root}/{trial}")
+        try:
+            rundir.__enter__()
+        except ConfigError:
+            owned = False
+        else:
+            owned = True
+        barrier.wait()  # both have tried while the winner still holds the lock
+        if owned:
+            rundir.__exit__()
+        results.put((trial, worker, owned))
+
+
+def test_two_processes_racing_for_a_run_folder_never_both_own_it(tmp_path):
+    import multiprocessing
+
+    trials = 200
+    ctx = multiprocessing.get_context("fork")
+    barrier, results = ctx.Barrier(2), ctx.Queue()
+    procs = [
+        ctx.Process(target=_race, args=(w, str(tmp_path), trials, barrier, results))
+        for w in range(2)
+    ]
+    for p in procs:
+        p.start()
+    owners: dict[int, int] = {}
+    for _ in range(2 * trials):
+        trial, _, owned = results.get(timeout=60)
+        owners[trial] = owners.get(trial, 0) + owned
+    for p in procs:
+        p.join(timeout=60)
+    assert sorted(set(owners.values())) == [1]  # exactly one owner in every trial
+    assert not any((tmp_path / str(t) / ".running").exists() for t in range(trials))
