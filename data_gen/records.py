@@ -141,17 +141,23 @@ def write_records(
 
 
 def json_lines(path: str | os.PathLike, errors: str = "strict") -> Iterator[tuple[int, Any]]:
-    """(line number, value) for every non-blank line of a JSON Lines file; a missing file or
-    a bad line is a DataError that names the file (and line)."""
+    """(line number, value) for every non-blank line of a JSON Lines file; a missing file,
+    bytes that are not UTF-8 or a bad line is a DataError that names the file (and line)."""
     try:
-        with open(path, encoding="utf-8", errors=errors) as handle:
-            for number, line in enumerate(handle, start=1):
+        with open(path, "rb") as handle:
+            for number, raw in enumerate(handle, start=1):
+                try:
+                    line = raw.decode("utf-8", errors=errors)
+                except UnicodeDecodeError:
+                    raise DataError(f"{path}:{number}: not valid UTF-8") from None
                 if not line.strip():
                     continue
                 try:
                     yield number, json.loads(line)
                 except json.JSONDecodeError as exc:
                     raise DataError(f"{path}:{number}: not valid JSON ({exc.msg})") from None
+                except RecursionError:
+                    raise DataError(f"{path}:{number}: JSON nested too deeply") from None
     except OSError as exc:
         raise DataError(f"{path}: {exc.strerror}") from None
 

@@ -14,6 +14,7 @@ from tqdm import tqdm
 
 from common.errors import ConfigError
 from data_gen.records import fingerprint, read_records
+from evals.metbench_run import status
 from rewards.catbench import SETTINGS, score_responses
 
 _INTRO = (
@@ -82,6 +83,8 @@ def load_questions(spec: str) -> list[dict]:
             rows = [dict(r) for r in load_dataset(spec, split="test")]
         except Exception as exc:
             raise ConfigError(f"cannot read questions {spec!r}: not a file, and {exc}") from None
+    if not rows:
+        raise ConfigError(f"{spec}: no questions")
     required = ("title", "steps", "binary_question", "label", "step_pair_idx_asked_about")
     for number, row in enumerate(rows, start=1):
         missing = [k for k in required if k not in row]
@@ -91,8 +94,11 @@ def load_questions(spec: str) -> list[dict]:
 
 
 def run(options: CatbenchOptions, make_backend: Any, rundir: Any) -> int:
+    if options.limit < 0:
+        raise ConfigError(f"--limit must be 0 (all) or positive, got {options.limit}")
     questions = load_questions(options.questions)[: options.limit or None]
     backend = make_backend()
+    rundir.start()  # only now: a run that failed to start leaves nothing behind
     setting = options.setting
     name = f"catbench-{setting}.jsonl"
     previous = rundir.compact(name) if options.resume else {}
@@ -119,13 +125,17 @@ def run(options: CatbenchOptions, make_backend: Any, rundir: Any) -> int:
             rows.extend(new)
             bar.update(len(new))
     good = [r for r in rows if not r.get("error")]
-    summary = score_responses(good, setting)
-    summary.update(
-        completed=len(good),
-        errors=len(rows) - len(good),
-        expected=len(questions),
-        status="complete" if len(good) == len(questions) else "incomplete",
-    )
+    counts = {
+        "completed": len(good),
+        "errors": len(rows) - len(good),
+        "expected": len(questions),
+        "status": status(len(good), len(questions)),
+    }
+    if not good:
+        rundir.update_summary(f"catbench/{setting}", {"n": 0, **counts})
+        print(f"catbench/{setting}: no scored rows; {counts['errors']} errors", flush=True)
+        return 1
+    summary = score_responses(good, setting) | counts
     rundir.update_summary(f"catbench/{setting}", summary)
     print(
         f"catbench/{setting}: macro F1 {summary['macro_f1']:.3f}, TC {summary['tc']:.2f}%, "

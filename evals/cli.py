@@ -29,6 +29,8 @@ def metbench_score(args: argparse.Namespace) -> int:
     from data_gen.domain import get_domain
 
     rows = _last_per_example(read_records(args.file))
+    if not rows:
+        raise DataError(f"{args.file}: no rows to score")
     names = sorted({str(r.get("domain")) for r in rows})
     if len(names) != 1:
         raise DataError(f"{args.file}: expected the rows of one domain, found {names}")
@@ -38,6 +40,8 @@ def metbench_score(args: argparse.Namespace) -> int:
 
 def catbench_score(args: argparse.Namespace) -> int:
     rows = list(read_records(args.file))
+    if not rows:
+        raise DataError(f"{args.file}: no rows to score")
     print(json.dumps(catbench.score_responses(rows, args.setting), indent=2))
     return 0
 
@@ -148,6 +152,7 @@ def make_backend(args: argparse.Namespace):
     )
 
 
+MAX_LIMIT = 1_000_000  # examples per domain
 _NOT_CONFIG = ("resume", "output", "bench", "command", "func")
 
 
@@ -175,8 +180,10 @@ def metbench_run(args: argparse.Namespace) -> int:
     from data_gen.domain import domains
     from evals import metbench_run as runner
 
-    if args.limit < 1 or not all(1 <= n <= 100 for n in args.actions):
-        raise ConfigError("--limit must be positive and --actions must lie in 1..100")
+    if not 1 <= args.limit <= MAX_LIMIT:
+        raise ConfigError(f"--limit must lie in 1..{MAX_LIMIT:,}, got {args.limit}")
+    if not all(1 <= n <= 100 for n in args.actions):
+        raise ConfigError(f"--actions must lie in 1..100, got {args.actions}")
     data = {}
     for item in args.data or []:
         domain, sep, path = item.partition("=")
@@ -196,6 +203,8 @@ def metbench_run(args: argparse.Namespace) -> int:
 def catbench_run(args: argparse.Namespace) -> int:
     from evals import catbench_run as runner
 
+    if not 0 <= args.limit <= MAX_LIMIT:
+        raise ConfigError(f"--limit must be 0 (all) or lie in 1..{MAX_LIMIT:,}, got {args.limit}")
     if args.nl and args.setting != "A+E":
         raise ConfigError("--nl is a variant of the A+E setting")
     return _run(args, runner.run, _options(runner.CatbenchOptions, args))

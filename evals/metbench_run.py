@@ -133,10 +133,11 @@ def held_out_fingerprints(options: MetbenchOptions) -> set[str]:
 def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
     """Select every domain's examples first (bad input fails before the model loads)."""
     selections = plan(options)
+    backend = make_backend()
+    rundir.start()  # only now: a run that failed to start leaves nothing behind
     for selection in selections:
         name = f"{selection.domain.name}-selection{selection.suffix}.json"
         write_json(rundir.path / name, selection.manifest)
-    backend = make_backend()
     failed = False
     for selection in selections:
         for modality in options.modalities:
@@ -177,12 +178,22 @@ def _run_one(
             rows.extend(new)
             bar.update(len(new))
     summary = summarize(rows, spec.scorer)
-    summary.update(
-        expected=len(examples),
-        status="complete" if summary["completed"] == len(examples) else "incomplete",
-    )
+    summary.update(expected=len(examples), status=status(summary["completed"], len(examples)))
     rundir.update_summary(key, summary)
+    if summary["accuracy"] is None:
+        print(f"{key}: no scored rows; {summary['errors']} errors", flush=True)
+        return True
     low, high = summary["accuracy_ci_lower"], summary["accuracy_ci_upper"]
     ci = f"95% CI {low:.2%}-{high:.2%}" if low is not None else "no CI (fewer than 2 examples)"
     print(f"{key}: {summary['accuracy']:.2%} ({ci}); {summary['errors']} errors", flush=True)
     return bool(summary["errors"])
+
+
+NO_SCORED_ROWS = "no scored rows"
+
+
+def status(completed: int, expected: int) -> str:
+    """A summary's status: complete, incomplete, or no scored rows."""
+    if completed == 0:
+        return NO_SCORED_ROWS
+    return "complete" if completed == expected else "incomplete"

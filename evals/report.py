@@ -62,6 +62,8 @@ def _metbench_keys(runs: list[tuple[str, dict]]) -> list[str]:
 
 
 def _fmt_ci(s: dict) -> str:
+    if s.get("accuracy") is None:
+        return "no scored rows"
     low, high = s.get("accuracy_ci_lower"), s.get("accuracy_ci_upper")
     ci = f" [{low:.3f}, {high:.3f}]" if low is not None else ""
     return f"{s['accuracy']:.3f}{ci}"
@@ -76,7 +78,7 @@ def _plot_accuracy(runs, keys, path: Path) -> None:
         xs, ys, err = [], [], [[], []]
         for i, key in enumerate(keys):
             s = summaries.get(key)
-            if s is None:
+            if s is None or s.get("accuracy") is None:
                 continue
             xs.append(i + r * width)
             ys.append(s["accuracy"])
@@ -111,7 +113,11 @@ def _plot_sweep(runs, keys, path: Path) -> bool:
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4), squeeze=False)
     for ax, (task, ns) in zip(axes[0], tasks.items(), strict=True):
         for label, summaries in runs:
-            pts = [(n, summaries[f"{task}@{n}"]) for n in ns if f"{task}@{n}" in summaries]
+            pts = [
+                (n, summaries[f"{task}@{n}"])
+                for n in ns
+                if summaries.get(f"{task}@{n}", {}).get("accuracy") is not None
+            ]
             if not pts:
                 continue
             x = [n for n, _ in pts]
@@ -154,7 +160,12 @@ def _plot_catbench(runs, keys, path: Path) -> None:
         ("nondep", "f1"),
     ]
     labels = [f"{c} {m[0].upper()}" for c, m in metrics] + ["macro F1"]
-    entries = [(f"{label} {key[9:]}", s[key]) for label, s in runs for key in keys if key in s]
+    entries = [
+        (f"{label} {key[9:]}", s[key])
+        for label, s in runs
+        for key in keys
+        if key in s and "macro_f1" in s[key]
+    ]
     width = 0.8 / max(1, len(entries))
     for e, (label, s) in enumerate(entries):
         values = [s[c][m] for c, m in metrics] + [s["macro_f1"]]
@@ -241,7 +252,9 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
         ]
         for label, s in runs:
             for k in cat:
-                if k in s:
+                if k in s and "macro_f1" not in s[k]:
+                    lines.append(f"| {label} | {k[9:]} | no scored rows |" + " |" * 6)
+                elif k in s:
                     m = s[k]
                     lines.append(
                         f"| {label} | {k[9:]} | {_prf(m, 'dep')} | {_prf(m, 'nondep')} | "

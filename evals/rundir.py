@@ -39,6 +39,7 @@ class RunDir:
         self._fd: int | None = None
 
     def __enter__(self) -> RunDir:
+        self._created = not self.path.exists()
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             fd = os.open(self.path, os.O_RDONLY)
@@ -65,12 +66,15 @@ class RunDir:
         if self._fd is None:
             return
         self.lock.unlink(missing_ok=True)
+        if self._created and not any(self.path.iterdir()):
+            self.path.rmdir()  # a run that never started leaves no folder
         fcntl.flock(self._fd, fcntl.LOCK_UN)
         os.close(self._fd)
         self._fd = None
 
     def check_config(self, config: dict, resume: bool) -> None:
-        """Write config.json, or on resume require the stored one to match."""
+        """Check the run's config against a stored one (on resume, they must match); it is
+        written by `start`, once the model and data have loaded."""
         path = self.path / "config.json"
         config = json.loads(json.dumps(config))
         if path.exists():
@@ -85,8 +89,13 @@ class RunDir:
                 )
         elif resume:
             raise ConfigError(f"no run to resume in {self.path}")
-        else:
-            write_json(path, config)
+        self._config = config
+
+    def start(self) -> None:
+        """Write config.json (if new): from here on the folder holds this run."""
+        path = self.path / "config.json"
+        if not path.exists() and getattr(self, "_config", None) is not None:
+            write_json(path, self._config)
 
     def read_rows(self, name: str, repair: bool = False) -> list[dict]:
         """Rows of a response file; with `repair`, an unterminated last line is dropped."""

@@ -325,9 +325,12 @@ def aggregate(results: list[dict], ci: str = "wilson") -> dict:
 
 def summarize(rows: list[dict], scorer) -> dict:
     """Summary of one task's response rows (`scorer`: a `rewards.scorers.Scorer`). Rows with
-    an `error` are excluded, not counted wrong."""
+    an `error` are excluded, not counted wrong; with no scored row the accuracy is None."""
     good = [r for r in rows if not r.get("error")]
     summary = aggregate([scorer.example_metrics(r, r.get("response")) for r in good], scorer.ci)
+    if not good:  # nothing was scored: no accuracy, rather than a score of 0
+        summary.update(accuracy=None, accuracy_pm=None, accuracy_ci_lower=None)
+        summary.update(accuracy_ci_upper=None)
     summary.update(
         completed=len(good),
         errors=len(rows) - len(good),

@@ -57,6 +57,8 @@ def evaluate(
 def flat_metrics(summary: dict) -> dict[str, float]:
     out = {}
     for key, s in summary.items():
+        if s.get("status") == "no scored rows":
+            continue
         if key.startswith("catbench/"):
             out[f"eval/{key}/macro_f1"] = s["macro_f1"]
             out[f"eval/{key}/tc"] = s["tc"]

@@ -8,6 +8,7 @@ killed run from its last checkpoint (optimizer, curriculum and finished evals in
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 from collections.abc import Sequence
@@ -47,6 +48,15 @@ def check_run_dir(out: Path, cfg: TrainConfig, resume: bool) -> None:
             )
     elif resume:
         raise ConfigError(f"no run to resume in {out}")
+
+
+def check_writable(out: Path) -> None:
+    """The output folder (or its nearest existing parent) must be writable."""
+    folder = out
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise ConfigError(f"output folder {out} is not writable ({folder})")
 
 
 def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
@@ -101,6 +111,7 @@ def run(cfg: TrainConfig, resume: bool = False) -> int:
     state = PartialState()
     out = Path(cfg.output_dir)
     check_run_dir(out, cfg, resume)
+    check_writable(out)
     from data_gen.domain import scorer_for
     from rewards.functions import build_rewards
 
