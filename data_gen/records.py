@@ -90,6 +90,24 @@ def infer_format(path: str | os.PathLike, fmt: str | None = None) -> str:
     return implied
 
 
+def _json_mixed_columns(rows: list[dict]) -> None:
+    """A column holding values of several JSON types (question rows: a count, an inventory
+    object, a step list) cannot be a Parquet column; its values become JSON text, which
+    every scorer reads back."""
+    kinds: dict[str, set[type]] = {}
+    for row in rows:
+        for key, value in row.items():
+            if value is not None and not _is_image_field(key):
+                kind = float if type(value) is int else type(value)  # ints and floats mix
+                kinds.setdefault(key, set()).add(kind)
+    mixed = [k for k, types in kinds.items() if len(types) > 1]
+    for row in rows:
+        for key in mixed:
+            value = row.get(key)
+            if value is not None and not isinstance(value, str):
+                row[key] = json.dumps(value, sort_keys=True)
+
+
 def _hf_dataset(records: list[dict]):
     from datasets import Dataset, Image, List
 
@@ -104,6 +122,7 @@ def _hf_dataset(records: list[dict]):
                     else {"bytes": value, "path": None}
                 )
         rows.append(row)
+    _json_mixed_columns(rows)
     dataset = Dataset.from_list(rows)
     for key in dataset.column_names:
         if _is_image_field(key) and records:

@@ -13,6 +13,7 @@ import re
 from collections import defaultdict
 from collections.abc import Iterable
 
+from common.errors import DataError
 from common.text import text_key
 
 SETTINGS = ("A", "A+E", "E+A")
@@ -151,13 +152,22 @@ def _class_metrics(items: list[tuple[int, int | None]]) -> dict:
     }
 
 
+def gold_label(row: dict, index: int = 0) -> int:
+    """The row's label, 0 or 1; anything else is an error naming the row."""
+    label = row.get("label")
+    if isinstance(label, bool) or label not in (0, 1, "0", "1"):
+        where = row.get("example_id") or f"row {index + 1}"
+        raise DataError(f"{where}: CaT-Bench label must be 0 or 1, got {label!r}")
+    return int(label)
+
+
 def metrics(rows: Iterable[dict]) -> dict:
     """Paper metrics over rows carrying `label` and `prediction` (1, 0 or None).
 
     Pooled over both directions; TC (percent) over pairs whose before and after questions are
     both present: a pair is consistent when both sides parsed and agree."""
     rows = list(rows)
-    items = [(int(r["label"]), r["prediction"]) for r in rows]
+    items = [(gold_label(r, i), r["prediction"]) for i, r in enumerate(rows)]
     out = _class_metrics(items)
     sides: dict[tuple, dict[str, int | None]] = defaultdict(dict)
     for r in rows:

@@ -327,7 +327,15 @@ def summarize(rows: list[dict], scorer) -> dict:
     """Summary of one task's response rows (`scorer`: a `rewards.scorers.Scorer`). Rows with
     an `error` are excluded, not counted wrong; with no scored row the accuracy is None."""
     good = [r for r in rows if not r.get("error")]
-    summary = aggregate([scorer.example_metrics(r, r.get("response")) for r in good], scorer.ci)
+    results = []
+    for index, row in enumerate(good):
+        try:
+            results.append(scorer.example_metrics(row, row.get("response")))
+        except (TargetError, KeyError, TypeError, ValueError) as exc:
+            where = row.get("example_id") or f"row {index + 1}"
+            detail = f"lacks {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise TargetError(f"{where}: {detail}") from None
+    summary = aggregate(results, scorer.ci)
     if not good:  # nothing was scored: no accuracy, rather than a score of 0
         summary.update(accuracy=None, accuracy_pm=None, accuracy_ci_lower=None)
         summary.update(accuracy_ci_upper=None)

@@ -133,3 +133,18 @@ def test_train_config_and_output_dir_errors_are_one_line(tmp_path, kind):
     assert proc.returncode == 2
     (line,) = proc.stderr.strip().splitlines()
     assert line.startswith("error:") and ("folder" in line or "writable" in line)
+
+
+def test_targets_and_labels_outside_the_domain_name_the_row(tmp_path, capsys):
+    path = tmp_path / "shell-text.jsonl"
+    rows = [
+        {"domain": "shell", "example_id": "shell-test-000001", "target": 2, "response": "x"},
+        {"domain": "shell", "example_id": "shell-test-000002", "target": 7, "response": "x"},
+    ]
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert evals_main(["metbench", "score", str(path)]) == 2
+    _one_line_error(capsys, "shell-test-000002", "7")
+    cat = tmp_path / "cat.jsonl"
+    cat.write_text(json.dumps({"label": "maybe", "response": "yes", "title": "t"}) + "\n")
+    assert evals_main(["catbench", "score", str(cat), "--setting", "A"]) == 2
+    _one_line_error(capsys, "row 1", "0 or 1")

@@ -148,3 +148,24 @@ def test_crafting_plans_become_step_dags(goal):
     final = len(steps) - 1
     assert steps[final].startswith("Craft 1 " + goal.replace("_", " "))
     assert all((i, final) in dep for i in (first_log, table))
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ""])
+def test_log_questions_write_parquet_and_dataset_output(tmp_path, suffix):
+    from data_gen.cli import main as data_gen_main
+    from data_gen.records import read_records
+
+    logs = tmp_path / "logs"
+    assert data_gen_main(["minecraft-logs", "--n", "3", "--out", str(logs)]) == 0
+    plain, other = tmp_path / "q.jsonl", tmp_path / f"q{suffix}"
+    for out in (plain, other):
+        assert data_gen_main(["minecraft-questions", "--logs", str(logs), "--out", str(out)]) == 0
+    rows, copies = list(read_records(plain)), list(read_records(other))
+    assert len(rows) == len(copies) > 10
+    kinds = {type(r["target"]) for r in rows}
+    assert len(kinds) > 1  # a column of several JSON types: stored as JSON text
+    for row, copy in zip(rows, copies, strict=True):
+        value = row["target"]
+        assert copy["target"] == (
+            value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+        )
