@@ -158,3 +158,34 @@ def test_two_process_cpu_launch_writes_one_report(tmp_path):
         assert _summary(out, name)["shell/text@3"]["status"] == "complete"
     state = json.loads((out / "checkpoint-4" / "trainer_state.json").read_text())
     assert state["global_step"] == 4
+
+
+def test_a_resumed_run_reproduces_the_uninterrupted_one(tmp_path):
+    import pyarrow.parquet as pq
+    from safetensors.torch import load_file
+
+    clean, killed = tmp_path / "clean", tmp_path / "killed"
+    assert _train(clean, "--max-steps", "6").returncode == 0
+    cmd = [sys.executable, "-m", "train", "--config", str(SMOKE), "--output-dir", str(killed)]
+    proc = subprocess.Popen(
+        [*cmd, "--max-steps", "6"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    marker = killed / "evals" / "checkpoint-2" / "summary.json"
+    deadline = time.time() + 600
+    while time.time() < deadline and not marker.exists() and proc.poll() is None:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (killed / "checkpoint-6").exists()
+    assert _train(killed, "--max-steps", "6", "--resume").returncode == 0
+    for step in range(1, 7):
+        name = f"completions/completions_{step:05d}.parquet"
+        a, b = (pq.read_table(d / name).to_pylist() for d in (clean, killed))
+        assert a == b, f"step {step}: completions or rewards differ"
+    for step in (2, 4, 6):
+        weights = [
+            load_file(d / f"checkpoint-{step}" / "adapter_model.safetensors")
+            for d in (clean, killed)
+        ]
+        assert all((weights[0][k] == weights[1][k]).all() for k in weights[0])
+        assert _summary(clean, f"checkpoint-{step}") == _summary(killed, f"checkpoint-{step}")

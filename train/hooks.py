@@ -4,6 +4,8 @@ held-out test examples, written to `DIR/evals/<name>/` and logged into the train
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -69,6 +71,31 @@ def flat_metrics(summary: dict) -> dict[str, float]:
     return out
 
 
+@contextmanager
+def preserved_rng() -> Iterator[None]:
+    """Run a block without moving any global RNG (Python, NumPy, torch CPU and CUDA).
+
+    Evaluating a checkpoint loads models, and loading a LoRA adapter draws random initial
+    weights. The trainer saves its RNG state before the hook runs and a resumed run restores
+    exactly that state, so the hook must leave the RNGs as it found them for a resumed run
+    to sample the same completions as an uninterrupted one."""
+    import random
+
+    import numpy as np
+    import torch
+
+    state = (random.getstate(), np.random.get_state(), torch.random.get_rng_state())
+    cuda = torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None
+    try:
+        yield
+    finally:
+        random.setstate(state[0])
+        np.random.set_state(state[1])
+        torch.random.set_rng_state(state[2])
+        if cuda is not None:
+            torch.cuda.set_rng_state_all(cuda)
+
+
 class EvalHook(TrainerCallback):
     """On every save (main process only), evaluate base + that checkpoint's adapter."""
 
@@ -83,14 +110,15 @@ class EvalHook(TrainerCallback):
         if not state.is_world_process_zero:
             return
         name = f"checkpoint-{state.global_step}"
-        summary = evaluate(
-            self.cfg,
-            self.out_dir,
-            name,
-            self.base_model,
-            str(Path(args.output_dir) / name),
-            self.device,
-        )
-        write_report([str(self.out_dir)])
+        with preserved_rng():
+            summary = evaluate(
+                self.cfg,
+                self.out_dir,
+                name,
+                self.base_model,
+                str(Path(args.output_dir) / name),
+                self.device,
+            )
+            write_report([str(self.out_dir)])
         if self.trainer is not None:
             self.trainer.log(flat_metrics(summary))
