@@ -34,7 +34,11 @@ def metbench_score(args: argparse.Namespace) -> int:
     names = sorted({str(r.get("domain")) for r in rows})
     if len(names) != 1:
         raise DataError(f"{args.file}: expected the rows of one domain, found {names}")
-    print(json.dumps(metbench.summarize(rows, get_domain(names[0]).scorer), indent=2))
+    try:
+        summary = metbench.summarize(rows, get_domain(names[0]).scorer)
+    except metbench.TargetError as exc:
+        raise DataError(f"{args.file}: {exc}") from None
+    print(json.dumps(summary, indent=2))
     return 0
 
 
@@ -42,7 +46,11 @@ def catbench_score(args: argparse.Namespace) -> int:
     rows = list(read_records(args.file))
     if not rows:
         raise DataError(f"{args.file}: no rows to score")
-    print(json.dumps(catbench.score_responses(rows, args.setting), indent=2))
+    try:
+        summary = catbench.score_responses(rows, args.setting)
+    except DataError as exc:
+        raise DataError(f"{args.file}: {exc}") from None
+    print(json.dumps(summary, indent=2))
     return 0
 
 

@@ -112,12 +112,13 @@ def test_wrong_json_types_in_a_record_are_one_line_errors(tmp_path, capsys):
     _one_line_error(capsys, "rows.jsonl:1", "object")
     logs = tmp_path / "logs"
     logs.mkdir()
-    (logs / "ep.jsonl").write_bytes(b'{"format": "mclog/1", "kind": 3}\n\xff\n')
+    header = {"type": "header", "schema": "mclog/1", "initial": {"inventory": [1, 2]}}
+    (logs / "ep.jsonl").write_text(json.dumps(header) + "\n")
     code = data_gen_main(
         ["minecraft-questions", "--logs", str(logs), "--out", str(tmp_path / "q.jsonl")]
     )
     assert code == 2
-    _one_line_error(capsys, "ep.jsonl")
+    _one_line_error(capsys, "ep.jsonl:1", "inventory must be a dict")
 
 
 @pytest.mark.parametrize("kind", ["folder", "unwritable"])
@@ -143,8 +144,8 @@ def test_targets_and_labels_outside_the_domain_name_the_row(tmp_path, capsys):
     ]
     path.write_text("".join(json.dumps(r) + "\n" for r in rows))
     assert evals_main(["metbench", "score", str(path)]) == 2
-    _one_line_error(capsys, "shell-test-000002", "7")
+    _one_line_error(capsys, "shell-text.jsonl", "shell-test-000002", "7")
     cat = tmp_path / "cat.jsonl"
     cat.write_text(json.dumps({"label": "maybe", "response": "yes", "title": "t"}) + "\n")
     assert evals_main(["catbench", "score", str(cat), "--setting", "A"]) == 2
-    _one_line_error(capsys, "row 1", "0 or 1")
+    _one_line_error(capsys, "cat.jsonl", "row 1", "0 or 1")

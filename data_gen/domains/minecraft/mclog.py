@@ -102,6 +102,8 @@ def read_log(path: str | os.PathLike) -> Episode:
         if ep is None:
             if kind != "header" or obj.get("schema") != SCHEMA:
                 raise DataError(f"{where}:{number}: expected an {SCHEMA} header line")
+            initial = _field(obj, "initial", dict, f"{where}:{number}")
+            _field(initial, "inventory", dict, f"{where}:{number}: initial")
             ep = Episode(obj)
             _check_items(obj["initial"]["inventory"], ep, f"{where}:{number}")
         elif kind == "step":
@@ -109,6 +111,10 @@ def read_log(path: str | os.PathLike) -> Episode:
                 raise DataError(
                     f"{where}:{number}: step {obj.get('step')}, expected {len(ep.steps)}"
                 )
+            if not isinstance(obj.get("delta", {}), dict):
+                raise DataError(f"{where}:{number}: delta must be an object")
+            if not all(isinstance(v, int) for v in obj.get("delta", {}).values()):
+                raise DataError(f"{where}:{number}: delta counts must be integers")
             _check_items(obj.get("delta", {}), ep, f"{where}:{number}")
             ep.steps.append(obj)
         elif kind == "snapshot":
@@ -122,6 +128,13 @@ def read_log(path: str | os.PathLike) -> Episode:
     if not ep.footer:
         raise DataError(f"{where}: no footer line (the log was cut short)")
     return ep
+
+
+def _field(obj: dict, key: str, kind: type, where: str):
+    value = obj.get(key)
+    if not isinstance(value, kind):
+        raise DataError(f"{where}: {key} must be a {kind.__name__}, got {type(value).__name__}")
+    return value
 
 
 def _check_items(items: dict, ep: Episode, where: str) -> None:
