@@ -83,6 +83,18 @@ def test_pipeline_evaluates_base_warm_start_every_checkpoint_and_final(tmp_path)
     assert again.returncode == 2 and "already holds a run" in again.stderr
 
 
+def _kill_after_checkpoint_2(cmd: list[str], out: Path) -> Path:
+    """Start a training run and SIGKILL it once checkpoint-2 has been evaluated."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    marker = out / "evals" / "checkpoint-2" / "summary.json"
+    deadline = time.time() + 600
+    while time.time() < deadline and not marker.exists() and proc.poll() is None:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    return marker
+
+
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     out = tmp_path / "killed"
     cmd = [
@@ -96,13 +108,7 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
         "--max-steps",
         "10",
     ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    marker = out / "evals" / "checkpoint-2" / "summary.json"
-    deadline = time.time() + 600
-    while time.time() < deadline and not marker.exists() and proc.poll() is None:
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    marker = _kill_after_checkpoint_2(cmd, out)
     assert marker.exists()
     done_before = {p.name for p in (out / "evals").iterdir() if (p / "summary.json").exists()}
     stamps = {n: (out / "evals" / n / "summary.json").stat().st_mtime_ns for n in done_before}
@@ -167,15 +173,7 @@ def test_a_resumed_run_reproduces_the_uninterrupted_one(tmp_path):
     clean, killed = tmp_path / "clean", tmp_path / "killed"
     assert _train(clean, "--max-steps", "6").returncode == 0
     cmd = [sys.executable, "-m", "train", "--config", str(SMOKE), "--output-dir", str(killed)]
-    proc = subprocess.Popen(
-        [*cmd, "--max-steps", "6"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-    )
-    marker = killed / "evals" / "checkpoint-2" / "summary.json"
-    deadline = time.time() + 600
-    while time.time() < deadline and not marker.exists() and proc.poll() is None:
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    assert _kill_after_checkpoint_2([*cmd, "--max-steps", "6"], killed).exists()
     assert not (killed / "checkpoint-6").exists()
     assert _train(killed, "--max-steps", "6", "--resume").returncode == 0
     for step in range(1, 7):
