@@ -60,8 +60,10 @@ class ActionCounts:
                 values = [int(v) for v in text.split(",")]
             else:
                 raise ConfigError(f"action counts {spec!r}: use N, A..B or A,B,C")
-        else:
+        elif isinstance(spec, (list, tuple, set, frozenset, range)):
             values = list(spec)
+        else:
+            raise ConfigError(f"action counts {spec!r}: use N, A..B, A,B,C or a list of integers")
         if not values or any(
             isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_TASK_ACTIONS
             for v in values

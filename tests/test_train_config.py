@@ -144,3 +144,16 @@ def test_held_out_examples_follow_per_domain_limits():
     rng, shell = random.Random(0), get_domain("shell")
     drawn = {shell.fingerprint(pool.task(rng, ActionCounts((6,))), 6) for _ in range(3000)}
     assert len(drawn) > 800 and not drawn & scored
+
+
+@pytest.mark.parametrize(
+    "section",
+    [
+        {"grpo": {"actions": 3.0}},
+        {"warm_start": {"actions": 2.5}},
+        {"curriculum": {"levels": [1.5]}},
+    ],
+)
+def test_float_action_counts_are_one_line_errors(section):
+    with pytest.raises(ConfigError, match="action counts"):
+        from_dict(TrainConfig, section)
