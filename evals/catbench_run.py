@@ -14,7 +14,7 @@ from tqdm import tqdm
 
 from common.errors import ConfigError
 from data_gen.records import fingerprint, read_records
-from evals.metbench_run import status
+from evals.metbench_run import MAX_LIMIT, status
 from rewards.catbench import SETTINGS, score_responses
 
 _INTRO = (
@@ -45,6 +45,12 @@ class CatbenchOptions:
     limit: int = 0  # first N questions (0 = all)
     batch_size: int = 16
     resume: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.limit <= MAX_LIMIT:
+            raise ConfigError(
+                f"--limit must be 0 (all) or lie in 1..{MAX_LIMIT:,}, got {self.limit}"
+            )
 
 
 def catbench_prompt(question: dict, setting: str = "A+E", nl: bool = False) -> str:
@@ -94,8 +100,6 @@ def load_questions(spec: str) -> list[dict]:
 
 
 def run(options: CatbenchOptions, make_backend: Any, rundir: Any) -> int:
-    if options.limit < 0:
-        raise ConfigError(f"--limit must be 0 (all) or positive, got {options.limit}")
     questions = load_questions(options.questions)[: options.limit or None]
     backend = make_backend()
     rundir.start()  # only now: a run that failed to start leaves nothing behind

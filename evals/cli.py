@@ -160,7 +160,6 @@ def make_backend(args: argparse.Namespace):
     )
 
 
-MAX_LIMIT = 1_000_000  # examples per domain
 _NOT_CONFIG = ("resume", "output", "bench", "command", "func")
 
 
@@ -188,10 +187,6 @@ def metbench_run(args: argparse.Namespace) -> int:
     from data_gen.domain import domains
     from evals import metbench_run as runner
 
-    if not 1 <= args.limit <= MAX_LIMIT:
-        raise ConfigError(f"--limit must lie in 1..{MAX_LIMIT:,}, got {args.limit}")
-    if not all(1 <= n <= 100 for n in args.actions):
-        raise ConfigError(f"--actions must lie in 1..100, got {args.actions}")
     data = {}
     for item in args.data or []:
         domain, sep, path = item.partition("=")
@@ -211,8 +206,6 @@ def metbench_run(args: argparse.Namespace) -> int:
 def catbench_run(args: argparse.Namespace) -> int:
     from evals import catbench_run as runner
 
-    if not 0 <= args.limit <= MAX_LIMIT:
-        raise ConfigError(f"--limit must be 0 (all) or lie in 1..{MAX_LIMIT:,}, got {args.limit}")
     if args.nl and args.setting != "A+E":
         raise ConfigError("--nl is a variant of the A+E setting")
     return _run(args, runner.run, _options(runner.CatbenchOptions, args))

@@ -33,6 +33,9 @@ ROW_FIELDS = (
 )
 
 
+MAX_LIMIT = 1_000_000  # examples per domain
+
+
 @dataclass
 class MetbenchOptions:
     """What `evals metbench run` evaluates; the training eval hook builds the same object."""
@@ -48,6 +51,12 @@ class MetbenchOptions:
     seed: int = 0
     batch_size: int = 16
     resume: bool = False
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.limit <= MAX_LIMIT:
+            raise ConfigError(f"--limit must lie in 1..{MAX_LIMIT:,}, got {self.limit}")
+        if not all(1 <= n <= 100 for n in self.actions):
+            raise ConfigError(f"--actions must lie in 1..100, got {self.actions}")
 
 
 @dataclass
@@ -92,11 +101,10 @@ def source(
     if spec.name in data:
         return read_records(data[spec.name]), {"dataset": data[spec.name], "revision": None}
     if hub:
-        records = _hub(spec)  # a generator: fails on first use, so check the id here
         if spec.hub is None:
             raise ConfigError(f"{spec.name} has no hub dataset; use --data or the generated split")
         repo, revision = spec.hub
-        return records, {"dataset": repo, "revision": revision}
+        return _hub(spec), {"dataset": repo, "revision": revision}
     description = {"dataset": f"generated:{spec.name}", "revision": f"seed={seed}"}
     return _generated(spec, seed, images, max(10_000, 50 * limit)), description
 

@@ -37,6 +37,7 @@ class RunDir:
         self.path = Path(path)
         self.lock = self.path / ".running"
         self._fd: int | None = None
+        self._config: dict | None = None  # set by check_config, written by start
 
     def __enter__(self) -> RunDir:
         self._created = not self.path.exists()
@@ -94,7 +95,7 @@ class RunDir:
     def start(self) -> None:
         """Write config.json (if new): from here on the folder holds this run."""
         path = self.path / "config.json"
-        if not path.exists() and getattr(self, "_config", None) is not None:
+        if not path.exists() and self._config is not None:
             write_json(path, self._config)
 
     def read_rows(self, name: str, repair: bool = False) -> list[dict]:

@@ -119,7 +119,8 @@ def test_trl_and_peft_options_pass_through_with_checked_names():
 
 
 def test_held_out_examples_follow_per_domain_limits():
-    from train.data import TaskPool, held_out_fingerprints
+    from evals.metbench_run import held_out_fingerprints
+    from train.data import TaskPool
 
     cfg = from_dict(
         TrainConfig,
@@ -130,10 +131,10 @@ def test_held_out_examples_follow_per_domain_limits():
     )
     from evals.metbench_run import plan
 
-    (selection,) = plan(cfg.eval.metbench())
+    (selection,) = plan(cfg.eval.metbench_options())
     scored = {e["fingerprint"] for e in selection.examples}
     assert len(scored) == 800
-    exclude = held_out_fingerprints(cfg.eval)
+    exclude = held_out_fingerprints(cfg.eval.metbench_options())
     assert scored <= exclude
     import random
 

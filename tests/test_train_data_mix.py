@@ -4,9 +4,10 @@ import random
 
 from data_gen.domain import scorer_for
 from data_gen.tasks import ActionCounts
+from evals.metbench_run import held_out_fingerprints
 from rewards.functions import reward_func
 from train.config import DataSection, EvalSection, TaskSource
-from train.data import TaskPool, held_out_fingerprints
+from train.data import TaskPool
 
 
 def test_pool_mixes_minecraft_with_shell_and_rewards_score_both():
@@ -14,7 +15,9 @@ def test_pool_mixes_minecraft_with_shell_and_rewards_score_both():
         tasks=[TaskSource(domain="shell"), TaskSource(domain="minecraft", options={"noise": 0.2})],
         records=200,
     )
-    held = held_out_fingerprints(EvalSection(domains=["shell", "minecraft"], limit=20))
+    held = held_out_fingerprints(
+        EvalSection(domains=["shell", "minecraft"], limit=20).metbench_options()
+    )
     pool = TaskPool(cfg, 6, held)
     rng = random.Random(0)
     tasks = [pool.task(rng, ActionCounts.parse("1..6")) for _ in range(60)]

@@ -11,9 +11,10 @@ from pathlib import Path
 import pytest
 import torch
 
+from evals.metbench_run import held_out_fingerprints
 from train import stages
 from train.config import load_config
-from train.data import TaskPool, held_out_fingerprints
+from train.data import TaskPool
 
 ROOT = Path(__file__).resolve().parent.parent
 SMOKE = ROOT / "configs" / "smoke.yaml"
@@ -32,7 +33,9 @@ def test_grpo_steps_change_lora_weights_and_not_the_base(tmp_path, tiny_model):
     cfg.curriculum.enabled = False
     cfg.grpo.steps = 3
     cfg.grpo.save_steps = 1000  # no checkpoint, no eval hook: this test is about the update
-    pool = TaskPool(cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval))
+    pool = TaskPool(
+        cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval.metbench_options())
+    )
     policy = stages.warm_start(cfg, str(tiny_model), pool, tmp_path, resume=False)
     trainer = stages.build_grpo_trainer(cfg, policy, pool, tmp_path, "cpu", None)
     before = {n: p.detach().clone() for n, p in trainer.model.named_parameters()}

@@ -286,7 +286,7 @@ class EvalSection:
     catbench_limit: int = 0  # first N questions (0 = all)
     catbench_max_tokens: int = 8
 
-    def metbench(self, resume: bool = False) -> MetbenchOptions:
+    def metbench_options(self, resume: bool = False) -> MetbenchOptions:
         """The runner options of the MET-Bench part: what the hook scores and training
         excludes."""
         return MetbenchOptions(

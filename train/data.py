@@ -13,13 +13,7 @@ from collections.abc import Callable, Iterator
 
 from data_gen.domain import get_domain, task_messages
 from data_gen.tasks import ActionCounts
-from evals import metbench_run
-from train.config import DataSection, EvalSection
-
-
-def held_out_fingerprints(cfg: EvalSection) -> set[str]:
-    """Fingerprints of every example the MET-Bench evals will score."""
-    return metbench_run.held_out_fingerprints(cfg.metbench())
+from train.config import DataSection
 
 
 class TaskPool:

@@ -49,7 +49,7 @@ def evaluate(
     config = {"model": model, "adapter": adapter, "eval": e.__dict__}
     with RunDir(folder) as rundir:
         rundir.check_config(config, resume)
-        metbench_run.run(e.metbench(resume), make_backend, rundir)
+        metbench_run.run(e.metbench_options(resume), make_backend, rundir)
         catbench = e.catbench_options(resume)
         if catbench is not None:
             catbench_run.run(catbench, lambda: make_backend(e.catbench_max_tokens), rundir)
@@ -59,7 +59,7 @@ def evaluate(
 def flat_metrics(summary: dict) -> dict[str, float]:
     out = {}
     for key, s in summary.items():
-        if s.get("status") == "no scored rows":
+        if s.get("status") == metbench_run.NO_SCORED_ROWS:
             continue
         if key.startswith("catbench/"):
             out[f"eval/{key}/macro_f1"] = s["macro_f1"]

@@ -104,8 +104,9 @@ def run(cfg: TrainConfig, resume: bool = False) -> int:
     import torch
     from accelerate import PartialState
 
+    from evals.metbench_run import held_out_fingerprints
     from train import stages
-    from train.data import TaskPool, held_out_fingerprints
+    from train.data import TaskPool
     from train.hooks import evaluate
 
     state = PartialState()
@@ -125,7 +126,9 @@ def run(cfg: TrainConfig, resume: bool = False) -> int:
             (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
     device = "cuda" if torch.cuda.is_available() else "cpu"
     chat = stages.has_chat_template(base)
-    pool = TaskPool(cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval), chat)
+    pool = TaskPool(
+        cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval.metbench_options()), chat
+    )
 
     if cfg.eval.on_start and state.is_main_process and not _eval_done(out, "base"):
         evaluate(cfg, out, "base", base, device=device)
