@@ -153,6 +153,9 @@ class HFBackend:
             "bfloat16": torch.bfloat16,
             "float16": torch.float16,
         }[dtype]
+        from evals.models import resolve_model
+
+        model = resolve_model(model)
         try:
             self.tokenizer = AutoTokenizer.from_pretrained(model, revision=revision)
             self.model = AutoModelForCausalLM.from_pretrained(

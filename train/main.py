@@ -60,8 +60,11 @@ def check_writable(out: Path) -> None:
 
 
 def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
-    """The embedded default is built into DIR/base-model; any other name must resolve."""
+    """The embedded default is built into DIR/base-model; any other name must resolve (GGUF
+    names to their cached conversion, see evals.models)."""
     from transformers import AutoConfig
+
+    from evals.models import resolve_model
 
     if cfg.model.name == EMBEDDED:
         path = out / "base-model"
@@ -73,12 +76,13 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
             build_default_model(path, cfg.model.embedded, list(dict.fromkeys(names)))
             (path / COMPLETE).touch()
         return str(path)
+    name = resolve_model(cfg.model.name)
     try:
-        AutoConfig.from_pretrained(cfg.model.name, revision=cfg.model.revision)
+        AutoConfig.from_pretrained(name, revision=cfg.model.revision)
     except (OSError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ConfigError(f"model {cfg.model.name!r} not found: {first}") from None
-    return cfg.model.name
+    return name
 
 
 def check_lora_targets(cfg: TrainConfig, model_path: str) -> None:
