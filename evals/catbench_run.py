@@ -43,14 +43,59 @@ class CatbenchOptions:
     setting: str = "A+E"
     nl: bool = False
     limit: int = 0  # first N questions (0 = all)
+    subset: int = 0  # a fixed balanced subset of N questions (0 = all); see balanced_subset
     batch_size: int = 16
     resume: bool = False
 
     def __post_init__(self) -> None:
-        if not 0 <= self.limit <= MAX_LIMIT:
+        for name in ("limit", "subset"):
+            value = getattr(self, name)
+            if not 0 <= value <= MAX_LIMIT:
+                raise ConfigError(
+                    f"--{name} must be 0 (all) or lie in 1..{MAX_LIMIT:,}, got {value}"
+                )
+        if self.limit and self.subset:
+            raise ConfigError("--limit and --subset exclude each other; give one")
+        if self.subset % 4:
             raise ConfigError(
-                f"--limit must be 0 (all) or lie in 1..{MAX_LIMIT:,}, got {self.limit}"
+                f"--subset must be a multiple of 4 (pairs x directions), got {self.subset}"
             )
+
+
+def _pair(question: dict) -> tuple:
+    return (
+        question.get("plan_idx", question["title"]),
+        tuple(question["step_pair_idx_asked_about"]),
+    )
+
+
+def balanced_subset(questions: list[dict], size: int) -> list[int]:
+    """The file positions of `size` questions, in file order: both directions of size/2 asked
+    step pairs, half of the pairs dependent (label 1) and half not, chosen by a hash of their
+    key, so the subset is fixed for a file and grows by adding pairs. Fails when the file
+    cannot supply it."""
+    import hashlib
+
+    groups: dict[tuple, list[int]] = {}
+    for index, question in enumerate(questions):
+        groups.setdefault(_pair(question), []).append(index)
+    by_label: dict[int, list[tuple]] = {0: [], 1: []}
+    for key, members in groups.items():
+        labels = {int(questions[i]["label"]) for i in members}
+        if len(members) == 2 and len(labels) == 1:
+            by_label[labels.pop()].append(key)
+    want = size // 4
+    if min(len(v) for v in by_label.values()) < want:
+        raise ConfigError(
+            f"--subset {size}: the file has {len(by_label[1])} dependent and "
+            f"{len(by_label[0])} independent two-direction pairs; at most "
+            f"{4 * min(len(v) for v in by_label.values())}"
+        )
+    chosen = set()
+    for keys in by_label.values():
+        keys.sort(key=lambda k: hashlib.sha256(repr(k).encode()).hexdigest())
+        chosen.update(keys[:want])
+    return [i for i, q in enumerate(questions) if _pair(q) in chosen]
 
 
 def catbench_prompt(question: dict, setting: str = "A+E", nl: bool = False) -> str:
@@ -100,7 +145,12 @@ def load_questions(spec: str) -> list[dict]:
 
 
 def run(options: CatbenchOptions, make_backend: Any, rundir: Any) -> int:
-    questions = load_questions(options.questions)[: options.limit or None]
+    questions = load_questions(options.questions)
+    if options.subset:  # example ids keep the file positions, as in a full run
+        numbered = [(i, questions[i]) for i in balanced_subset(questions, options.subset)]
+    else:
+        numbered = list(enumerate(questions[: options.limit or None]))
+    questions = [q for _, q in numbered]
     backend = make_backend()
     rundir.start()  # only now: a run that failed to start leaves nothing behind
     setting = options.setting
@@ -108,7 +158,7 @@ def run(options: CatbenchOptions, make_backend: Any, rundir: Any) -> int:
     previous = rundir.compact(name) if options.resume else {}
     rows = list(previous.values())
     pending = []
-    for index, question in enumerate(questions):
+    for index, question in numbered:
         example_id, key = question_id(index, question)
         if example_id not in previous:
             pending.append(dict(question, example_id=example_id, fingerprint=key))

@@ -65,7 +65,11 @@ def catbench_reference(args: argparse.Namespace) -> int:
 
 
 def _backend_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", required=True, help="HF model id or local path, or an API model")
+    p.add_argument(
+        "--model",
+        required=True,
+        help="HF model id or local path, smollm2-135m-instruct, gguf:PATH, or an API model",
+    )
     p.add_argument("--adapter", default=None, help="a PEFT LoRA adapter folder (hf backend)")
     p.add_argument("--backend", choices=("hf", "api"), default="hf")
     p.add_argument("--output", required=True, help="run folder")
@@ -269,6 +273,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--setting", choices=catbench.SETTINGS, default="A+E")
     p.add_argument("--nl", action="store_true", help="A+E with 'Answer 1:/Answer 2:' lines")
     p.add_argument("--limit", type=int, default=0, help="first N questions (0 = all)")
+    p.add_argument(
+        "--subset",
+        type=int,
+        default=0,
+        help="a fixed balanced subset of N questions: both directions of N/2 asked pairs, half "
+        "of them dependent (0 = all)",
+    )
     p.set_defaults(func=catbench_run)
     p = cat.add_parser("score", help="score CaT-Bench question records with a `response`")
     p.add_argument("file")

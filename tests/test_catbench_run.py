@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from common.errors import ConfigError
 from evals.catbench_run import catbench_prompt
 from rewards.catbench import score_responses
 
@@ -104,3 +105,44 @@ def test_unreadable_question_file_is_one_line_error(tmp_path, tiny_model):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and "lacks" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_a_balanced_subset_holds_both_directions_of_half_dependent_pairs(catbench_dir):
+    from evals.catbench_run import balanced_subset, load_questions
+
+    questions = load_questions(str(catbench_dir / "catbench_test_real_2840.jsonl"))
+    chosen = balanced_subset(questions, 200)
+    picked = [questions[i] for i in chosen]
+    assert len(picked) == 200 and chosen == sorted(chosen)
+    assert sum(q["label"] for q in picked) == 100
+    assert sum(q["direction"] == "before" for q in picked) == 100
+    pairs = {}
+    for q in picked:
+        pairs.setdefault((q["plan_idx"], tuple(q["step_pair_idx_asked_about"])), []).append(q)
+    assert len(pairs) == 100 and all(len(v) == 2 for v in pairs.values())
+    assert len({q["plan_idx"] for q in picked}) > 20  # spread over recipes, not the first few
+    assert balanced_subset(questions, 200) == chosen
+    assert set(chosen) < set(balanced_subset(questions, 400))
+    with pytest.raises(ConfigError, match="at most 2840"):
+        balanced_subset(questions, 2844)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"subset": 6}, "multiple of 4"),
+        ({"subset": 8, "limit": 8}, "exclude each other"),
+    ],
+)
+def test_bad_subset_options_are_one_line_errors(options, message):
+    from evals.catbench_run import CatbenchOptions
+    from train.config import TrainConfig
+
+    with pytest.raises(ConfigError, match=message):
+        CatbenchOptions(questions="q.jsonl", **options)
+    cfg = TrainConfig()
+    cfg.eval.catbench = "q.jsonl"
+    cfg.eval.catbench_subset = options["subset"]
+    cfg.eval.catbench_limit = options.get("limit", 0)
+    with pytest.raises(ConfigError, match=f"eval.catbench: .*{message}"):
+        cfg.eval.validate()

@@ -29,7 +29,10 @@ EMBEDDED = "embedded"
 
 @dataclass
 class ModelSection:
-    name: str = field(default=EMBEDDED, metadata={"help": "'embedded', or an HF id or path"})
+    name: str = field(
+        default=EMBEDDED,
+        metadata={"help": "'embedded', an HF id or path, smollm2-135m-instruct or gguf:PATH"},
+    )
     embedded: TinyModelConfig = field(default_factory=TinyModelConfig)
     revision: str = "main"
     dtype: Literal["auto", "float32", "bfloat16", "float16"] = "auto"
@@ -284,6 +287,7 @@ class EvalSection:
     catbench: str | None = None  # a CaT-Bench question file, e.g. ../shared/catbench/...
     catbench_setting: Literal["A", "A+E", "E+A"] = "A"
     catbench_limit: int = 0  # first N questions (0 = all)
+    catbench_subset: int = 0  # a fixed balanced subset of N questions (0 = all)
     catbench_max_tokens: int = 8
 
     def metbench_options(self, resume: bool = False) -> MetbenchOptions:
@@ -308,6 +312,7 @@ class EvalSection:
             questions=self.catbench,
             setting=self.catbench_setting,
             limit=self.catbench_limit,
+            subset=self.catbench_subset,
             batch_size=self.batch_size,
             resume=resume,
         )
@@ -328,6 +333,10 @@ class EvalSection:
         for m in self.modalities:
             if m not in ("text", "image"):
                 raise ConfigError(f"eval.modalities: unknown modality {m!r}")
+        try:
+            self.catbench_options()
+        except ConfigError as exc:
+            raise ConfigError(f"eval.catbench: {str(exc).replace('--', 'catbench_')}") from None
 
 
 @dataclass
