@@ -4,8 +4,13 @@
    tokenised prompt+trace batches.
 2. GRPO: TRL GRPOTrainer steps (LoRA) vs plain `generate` of the same number of completions
    plus one forward/backward/AdamW over them, on the same LoRA model.
-Each pair runs side by side in one process; the ratios are what to read (target: each <= 2x).
+Each pair runs side by side in one process; the ratios are what to read (target: each <= 2x
+on the embedded default; GRPO <= 1.3x on SmolLM2). `--model` takes any name the trainer takes
+(smollm2-135m-instruct, gguf:PATH, a path); `--min-new-tokens` makes both sides generate the
+same number of tokens.
 Run: python benchmarks/bench_train.py [--steps 20] [--batch 32]
+     python benchmarks/bench_train.py --model smollm2-135m-instruct --skip-sft --steps 5 \
+         --batch 8 --actions 3 --completion-length 64 --min-new-tokens 64
 """
 
 from __future__ import annotations
@@ -25,6 +30,10 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=32, help="SFT sequences / GRPO completions")
     parser.add_argument("--generations", type=int, default=8)
     parser.add_argument("--actions", type=int, default=10)
+    parser.add_argument("--model", default="embedded")
+    parser.add_argument("--skip-sft", action="store_true")
+    parser.add_argument("--completion-length", type=int, default=150)
+    parser.add_argument("--min-new-tokens", type=int, default=0)
     args = parser.parse_args()
 
     from datasets import Dataset
@@ -34,6 +43,7 @@ def main() -> None:
 
     from data_gen.domain import get_domain, scorer_for
     from data_gen.domains.shell import ShellConfig, generate
+    from evals.models import resolve_model
     from rewards.functions import REWARDS, reward_func
     from train.default_model import build_default_model
 
@@ -41,8 +51,14 @@ def main() -> None:
     REWARD_FUNCS = {name: reward_func(name, scorer_for) for name in REWARDS}
 
     tmp = Path(tempfile.mkdtemp())
-    model_dir = str(build_default_model(tmp / "model"))
+    if args.model == "embedded":
+        model_dir = str(build_default_model(tmp / "model"))
+    else:
+        model_dir = resolve_model(args.model)
     tok = AutoTokenizer.from_pretrained(model_dir)
+    if tok.pad_token is None:
+        tok.pad_token = tok.eos_token
+    length = {"min_new_tokens": args.min_new_tokens} if args.min_new_tokens else {}
     tasks = [
         get_domain("shell").cut(r, args.actions)
         for r in generate(ShellConfig(actions=args.actions), "train", 0, 4096)
@@ -80,49 +96,51 @@ def main() -> None:
         dataloader_num_workers=0,
     )
     # --- SFT -----------------------------------------------------------------------------------
-    timer = Timer()
-    sft = SFTTrainer(
-        model=model_dir,
-        processing_class=tok,
-        train_dataset=Dataset.from_list(rows),
-        args=SFTConfig(
-            output_dir=str(tmp / "sft"),
-            max_steps=args.steps,
-            per_device_train_batch_size=args.batch,
-            learning_rate=1e-3,
-            max_length=None,
-            **common,
-        ),
-        callbacks=[timer],
-    )
-    sft.train()
-    trl_sft = median(timer.times)
-
-    model = AutoModelForCausalLM.from_pretrained(model_dir)
-    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
     rng = random.Random(0)
-    plain = []
-    for _ in range(args.steps):
-        batch = rng.sample(rows, args.batch)
-        prompt_ids = [tok(r["prompt"])["input_ids"] for r in batch]
-        full = [
-            p + tok(r["completion"])["input_ids"] + [tok.eos_token_id]
-            for p, r in zip(prompt_ids, batch, strict=True)
-        ]
-        width = max(map(len, full))
-        ids = torch.tensor([f + [tok.pad_token_id] * (width - len(f)) for f in full])
-        labels = torch.tensor(
-            [
-                [-100] * len(p) + f[len(p) :] + [-100] * (width - len(f))
-                for p, f in zip(prompt_ids, full, strict=True)
-            ]
+    trl_sft = plain_sft = None
+    if not args.skip_sft:
+        timer = Timer()
+        sft = SFTTrainer(
+            model=model_dir,
+            processing_class=tok,
+            train_dataset=Dataset.from_list(rows),
+            args=SFTConfig(
+                output_dir=str(tmp / "sft"),
+                max_steps=args.steps,
+                per_device_train_batch_size=args.batch,
+                learning_rate=1e-3,
+                max_length=None,
+                **common,
+            ),
+            callbacks=[timer],
         )
-        start = time.perf_counter()
-        model(input_ids=ids, labels=labels).loss.backward()
-        opt.step()
-        opt.zero_grad()
-        plain.append(time.perf_counter() - start)
-    plain_sft = median(plain)
+        sft.train()
+        trl_sft = median(timer.times)
+
+        model = AutoModelForCausalLM.from_pretrained(model_dir)
+        opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+        plain = []
+        for _ in range(args.steps):
+            batch = rng.sample(rows, args.batch)
+            prompt_ids = [tok(r["prompt"])["input_ids"] for r in batch]
+            full = [
+                p + tok(r["completion"])["input_ids"] + [tok.eos_token_id]
+                for p, r in zip(prompt_ids, batch, strict=True)
+            ]
+            width = max(map(len, full))
+            ids = torch.tensor([f + [tok.pad_token_id] * (width - len(f)) for f in full])
+            labels = torch.tensor(
+                [
+                    [-100] * len(p) + f[len(p) :] + [-100] * (width - len(f))
+                    for p, f in zip(prompt_ids, full, strict=True)
+                ]
+            )
+            start = time.perf_counter()
+            model(input_ids=ids, labels=labels).loss.backward()
+            opt.step()
+            opt.zero_grad()
+            plain.append(time.perf_counter() - start)
+        plain_sft = median(plain)
 
     # --- GRPO ----------------------------------------------------------------------------------
     prompts = [
@@ -148,7 +166,8 @@ def main() -> None:
             max_steps=args.steps,
             per_device_train_batch_size=args.batch,
             num_generations=args.generations,
-            max_completion_length=150,
+            max_completion_length=args.completion_length,
+            generation_kwargs=length or None,
             learning_rate=3e-4,
             **common,
         ),
@@ -158,6 +177,7 @@ def main() -> None:
     trl_grpo = median(timer.times)
 
     policy = get_peft_model(AutoModelForCausalLM.from_pretrained(model_dir), lora)
+    params = sum(p.numel() for p in policy.base_model.model.parameters())
     opt = torch.optim.AdamW([p for p in policy.parameters() if p.requires_grad], lr=3e-4)
     tok.padding_side = "left"
     plain = []
@@ -168,7 +188,11 @@ def main() -> None:
         start = time.perf_counter()
         with torch.no_grad():
             out = policy.generate(
-                **enc, do_sample=True, max_new_tokens=150, pad_token_id=tok.pad_token_id
+                **enc,
+                do_sample=True,
+                max_new_tokens=args.completion_length,
+                pad_token_id=tok.pad_token_id,
+                **length,
             )
         mask = (out != tok.pad_token_id).long()
         logits = policy(input_ids=out, attention_mask=mask).logits[:, :-1]
@@ -182,13 +206,14 @@ def main() -> None:
     plain_grpo = median(plain)
 
     print(
-        f"model: embedded default ({sum(p.numel() for p in model.parameters()):,} parameters),"
-        f" {torch.get_num_threads()} threads, median of {args.steps} steps"
+        f"model: {args.model} ({params:,} parameters), {torch.get_num_threads()} threads, "
+        f"median of {args.steps} steps"
     )
-    print(
-        f"SFT  step: TRL {trl_sft:.3f} s   plain loop {plain_sft:.3f} s   "
-        f"ratio {trl_sft / plain_sft:.2f}x  (target <= 2x)"
-    )
+    if trl_sft is not None:
+        print(
+            f"SFT  step: TRL {trl_sft:.3f} s   plain loop {plain_sft:.3f} s   "
+            f"ratio {trl_sft / plain_sft:.2f}x  (target <= 2x)"
+        )
     print(
         f"GRPO step: TRL {trl_grpo:.3f} s   generate+fwd/bwd {plain_grpo:.3f} s   "
         f"ratio {trl_grpo / plain_grpo:.2f}x  (target <= 2x)"

@@ -14,7 +14,9 @@ from train.main import main
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "configs").glob("*.yaml")))
+@pytest.mark.parametrize(
+    "path", sorted([*(ROOT / "configs").glob("*.yaml"), *(ROOT / "configs" / "gpu").glob("*.yaml")])
+)
 def test_shipped_configs_load(path):
     assert isinstance(load_config(path), TrainConfig)
 
