@@ -14,27 +14,17 @@ Run: python benchmarks/bench_decode.py [--model smollm2-135m-instruct] [--batch 
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
-
-
-def best_of(fn, repeats: int = 5) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
+from timing import best_of
 
 
 def machine() -> tuple[float, float]:
     """fp32 matmul GFLOP/s and memory read GB/s."""
     a, b = torch.randn(2048, 2048), torch.randn(2048, 2048)
-    flops = 2 * 2048**3 / best_of(lambda: torch.mm(a, b)) / 1e9
+    flops = 2 * 2048**3 / best_of(lambda: torch.mm(a, b), 5, warmup=True) / 1e9
     big = torch.ones(128 * 2**20)  # 512 MiB
-    read = big.numel() * 4 / best_of(big.sum) / 1e9
+    read = big.numel() * 4 / best_of(big.sum, 5, warmup=True) / 1e9
     return flops, read
 
 
@@ -87,8 +77,8 @@ def main() -> None:
                     pad_token_id=tok.pad_token_id,
                 )
 
-        prefill = best_of(lambda: run(1), 3)
-        total = best_of(lambda: run(args.new_tokens), 2)
+        prefill = best_of(lambda: run(1), 3, warmup=True)
+        total = best_of(lambda: run(args.new_tokens), 2, warmup=True)
         decode = (total - prefill) / (args.new_tokens - 1)
         step_floor = max(weight_bytes / read / 1e9, 2 * params * batch / flops / 1e9)
         prefill_floor = 2 * params * prompt_tokens / flops / 1e9

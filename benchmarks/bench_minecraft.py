@@ -10,19 +10,11 @@ from __future__ import annotations
 
 import argparse
 import random
-import time
+
+from timing import best_of
 
 from data_gen.domains.minecraft import mclog, questions
 from data_gen.domains.minecraft.sim import Simulator, episode
-
-
-def best(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:
@@ -71,12 +63,12 @@ def main() -> None:
         rng = random.Random(0)
         counts["log"] = sum(1 for ep in logs for _ in questions.log_questions(ep, rng))
 
-    t_replay = best(replay, args.repeats)
-    t_state = best(replay_with_state, args.repeats)
-    t_policy = best(policy, args.repeats)
-    t_build = best(build, args.repeats)
-    t_rows = best(rows, args.repeats)
-    t_log = best(log_qs, args.repeats)
+    t_replay = best_of(replay, args.repeats)
+    t_state = best_of(replay_with_state, args.repeats)
+    t_policy = best_of(policy, args.repeats)
+    t_build = best_of(build, args.repeats)
+    t_rows = best_of(rows, args.repeats)
+    t_log = best_of(log_qs, args.repeats)
     print(f"episodes {args.episodes}, steps {n_steps} (best of {args.repeats}, one process)")
     print(f"simulator steps/s, dynamics only:          {n_steps / t_replay:10.0f}")
     print(f"simulator steps/s, dynamics + state copy:  {n_steps / t_state:10.0f}")

@@ -177,7 +177,7 @@ def main() -> None:
     trl_grpo = median(timer.times)
 
     policy = get_peft_model(AutoModelForCausalLM.from_pretrained(model_dir), lora)
-    params = sum(p.numel() for p in policy.base_model.model.parameters())
+    params = sum(p.numel() for n, p in policy.named_parameters() if "lora_" not in n)
     opt = torch.optim.AdamW([p for p in policy.parameters() if p.requires_grad], lr=3e-4)
     tok.padding_side = "left"
     plain = []
