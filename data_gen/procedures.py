@@ -13,9 +13,42 @@ from pathlib import Path
 from typing import Any
 
 from common.config import check_range
-from common.errors import DataError
+from common.errors import ConfigError, DataError
 from common.text import text_key
 from data_gen.records import read_records, write_records
+from rewards.catbench import SETTINGS
+
+# The CaT-Bench prompts. The A+E text (and its `nl` variant) is the `model_input` column of the
+# authors' answer dumps; A and E+A follow the layout with the request adapted.
+_INTRO = (
+    "Given a goal, a procedure to achieve that goal and a question about the steps in the "
+    "procedure, you are required to answer the "
+)
+_JSON_AE = (
+    'Format your answer as JSON with the key value pairs "binary_answer": "yes/no answer to Q1", '
+    '"why_answer": "one sentence answer to Q2"'
+)
+_JSON_EA = (
+    'Format your answer as JSON with the key value pairs "why_answer": "one sentence answer to '
+    'Q1", "binary_answer": "yes/no answer to Q2"'
+)
+_NL_AE = (
+    "Format your answer as follows:\n\nAnswer 1: yes/no\nAnswer 2: your answer in one sentence\n\n"
+)
+
+
+def catbench_prompt(question: dict, setting: str = "A+E", nl: bool = False) -> str:
+    if setting not in SETTINGS:
+        raise ConfigError(f"unknown setting {setting!r} (choose from {', '.join(SETTINGS)})")
+    steps = "\n".join(f"{i}. {step}" for i, step in enumerate(question["steps"], start=1))
+    plural = "question in one sentence" if setting == "A" else "questions"
+    body = f"{_INTRO}{plural}.\n\nGoal: {question['title']}\n\nProcedure:\n{steps}\n\n\n"
+    q = question["binary_question"]
+    if setting == "A":
+        return f"{body}{q} Answer with yes or no.\n\n"
+    if setting == "A+E":
+        return f"{body}1. {q}\n2. Explain why or why not.\n\n{_NL_AE if nl else _JSON_AE}"
+    return f"{body}1. Explain why or why not: {q}\n2. {q}\n\n{_JSON_EA}"
 
 
 @dataclass

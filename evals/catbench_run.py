@@ -13,25 +13,11 @@ from typing import Any
 from tqdm import tqdm
 
 from common.errors import ConfigError
+from data_gen.procedures import catbench_prompt
 from data_gen.records import fingerprint, read_records
 from evals.metbench_run import MAX_LIMIT, status
-from rewards.catbench import SETTINGS, score_responses
+from rewards.catbench import score_responses
 
-_INTRO = (
-    "Given a goal, a procedure to achieve that goal and a question about the steps in the "
-    "procedure, you are required to answer the "
-)
-_JSON_AE = (
-    'Format your answer as JSON with the key value pairs "binary_answer": "yes/no answer to Q1", '
-    '"why_answer": "one sentence answer to Q2"'
-)
-_JSON_EA = (
-    'Format your answer as JSON with the key value pairs "why_answer": "one sentence answer to '
-    'Q1", "binary_answer": "yes/no answer to Q2"'
-)
-_NL_AE = (
-    "Format your answer as follows:\n\nAnswer 1: yes/no\nAnswer 2: your answer in one sentence\n\n"
-)
 PROMPT_KEYS = {"A": "basic_binary", "A+E": "basic_binary_explain", "E+A": "explain_binary"}
 
 
@@ -96,20 +82,6 @@ def balanced_subset(questions: list[dict], size: int) -> list[int]:
         keys.sort(key=lambda k: hashlib.sha256(repr(k).encode()).hexdigest())
         chosen.update(keys[:want])
     return [i for i, q in enumerate(questions) if _pair(q) in chosen]
-
-
-def catbench_prompt(question: dict, setting: str = "A+E", nl: bool = False) -> str:
-    if setting not in SETTINGS:
-        raise ConfigError(f"unknown setting {setting!r} (choose from {', '.join(SETTINGS)})")
-    steps = "\n".join(f"{i}. {step}" for i, step in enumerate(question["steps"], start=1))
-    plural = "question in one sentence" if setting == "A" else "questions"
-    body = f"{_INTRO}{plural}.\n\nGoal: {question['title']}\n\nProcedure:\n{steps}\n\n\n"
-    q = question["binary_question"]
-    if setting == "A":
-        return f"{body}{q} Answer with yes or no.\n\n"
-    if setting == "A+E":
-        return f"{body}1. {q}\n2. Explain why or why not.\n\n{_NL_AE if nl else _JSON_AE}"
-    return f"{body}1. Explain why or why not: {q}\n2. {q}\n\n{_JSON_EA}"
 
 
 def question_id(index: int, question: dict) -> tuple[str, str]:

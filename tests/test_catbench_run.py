@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from common.errors import ConfigError
-from evals.catbench_run import catbench_prompt
+from data_gen.procedures import catbench_prompt
 from rewards.catbench import score_responses
 
 

@@ -1,0 +1,83 @@
+"""Step-order questions as a domain: CaT-Bench-schema records from simulated crafting plans
+("Must Step 7 happen after Step 2?"), asked with CaT-Bench's setting-A prompt and scored by
+its yes/no scorer. No CaT-Bench recipe is ever a task, so training here and scoring the real
+CaT-Bench questions measures transfer. Record i depends only on (split, seed, i): one pair of
+plan i, dependent or not with equal odds."""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+from common.errors import ConfigError
+from data_gen.domain import Domain
+from data_gen.domains.minecraft.domain import MinecraftConfig
+from data_gen.procedures import catbench_prompt, questions
+from data_gen.records import fingerprint
+from rewards.scorers import CATBENCH
+
+NAME = "procedure"
+
+
+@dataclass
+class ProcedureConfig(MinecraftConfig):
+    """The simulated episodes' options; plans come from goal-directed play, so no noise."""
+
+    noise: float = field(default=0.0, metadata={"help": "share of exploratory actions, 0..1"})
+
+
+def generate(
+    config: ProcedureConfig, split: str, seed: int, n: int, start: int = 0
+) -> Iterator[dict]:
+    from data_gen.domains.minecraft.questions import crafting_dag, sim_episode
+
+    config.validate()
+    for idx in range(start, start + n):
+        rng = random.Random(f"{NAME}/{split}/{seed}/{idx}")
+        dag = crafting_dag(sim_episode(split, seed, idx, config.goal, config.noise))
+        rows = list(questions([dag]))
+        want = rng.random() < 0.5
+        pool = [r for r in rows if bool(r["label"]) == want] or rows
+        row = rng.choice(pool)
+        yield {**row, "example_id": f"{NAME}-{split}-{idx:06d}", "source": f"sim-{split}-{idx}"}
+
+
+class ProcedureDomain(Domain):
+    name = NAME
+    config_cls = ProcedureConfig
+    scorer = CATBENCH
+    has_actions = False
+    styles = ("A",)
+    paper_style = "A"
+    row_fields = ("label",)
+    tokenizer_records = 60
+
+    generate = staticmethod(generate)
+
+    def fingerprint(self, record: dict, n: int | None = None) -> str:
+        """The plan's steps, the pair asked about and the direction."""
+        return fingerprint(
+            [record["steps"], record["step_pair_idx_asked_about"], record["direction"]]
+        )
+
+    def cut(self, record: dict, n: int | None = None, where: str = "record") -> dict:
+        return dict(record, domain=NAME, target=int(record["label"]))
+
+    def messages(self, example: dict, modality: str, style: str) -> list[dict]:
+        if modality != "text":
+            raise ConfigError(f"{NAME} questions are text only")
+        return [{"role": "user", "content": catbench_prompt(example, style)}]
+
+    def training_prompt(self, example: dict) -> str:
+        return catbench_prompt(example, "A")
+
+    def write_trace(self, task: dict) -> str:
+        return "Yes." if int(task["target"]) else "No."
+
+    def tokenizer_texts(self) -> list[str]:
+        rows = self.generate(ProcedureConfig(), "train", 0, self.tokenizer_records)
+        return [text for row in rows for text in (self.training_prompt(row), "Yes. No.")]
+
+
+DOMAIN = ProcedureDomain()
