@@ -51,8 +51,12 @@ def build_tokenizer(vocab_size: int, names: Sequence[str] = ("shell", "chess")):
     tok = Tokenizer(models.BPE())
     # Digits split out one by one, so "2" is the same token after a space or not: shell positions,
     # swap labels, FEN digits and squares all read alike.
+    # Newlines are single tokens too: a prompt ending in a blank line ("...\n\n", as
+    # CaT-Bench's does) then tokenizes the same alone and followed by its answer, so the
+    # token the model answers after in training is the one it sees at test time.
     tok.pre_tokenizer = pre_tokenizers.Sequence(
         [
+            pre_tokenizers.Split("\n", behavior="isolated"),
             pre_tokenizers.Digits(individual_digits=True),
             pre_tokenizers.ByteLevel(add_prefix_space=False),
         ]
