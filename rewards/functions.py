@@ -129,9 +129,14 @@ REWARDS: dict[str, tuple[Callable[[str, dict, Scorer], float | None], float | No
 }
 
 
-def reward_func(name: str, scorer_for: ScorerLookup) -> RewardFunc:
-    """The TRL reward function `name`, scoring each row with `scorer_for(row)`."""
+def reward_func(
+    name: str, scorer_for: ScorerLookup, domains: Sequence[str] | None = None
+) -> RewardFunc:
+    """The TRL reward function `name`, scoring each row with `scorer_for(row)`. With `domains`,
+    rows of other domains get None (no reward from this function), and the function's name
+    (the key TRL logs it under) says which domains it scores."""
     score, fallback = REWARDS[name]
+    only = set(domains) if domains else None
     warned: list[Exception] = []
 
     def reward(prompts: Sequence | None = None, completions: Sequence | None = None, **columns):
@@ -139,6 +144,9 @@ def reward_func(name: str, scorer_for: ScorerLookup) -> RewardFunc:
         rows = rows_from_columns(len(completions), columns)
         out: list[float | None] = []
         for completion, row in zip(completions, rows, strict=True):
+            if only is not None and row.get("domain") not in only:
+                out.append(None)
+                continue
             try:
                 out.append(_safe(score(completion_text(completion), row, scorer_for(row))))
             except Exception as exc:  # a reward must never stop a training run
@@ -150,8 +158,9 @@ def reward_func(name: str, scorer_for: ScorerLookup) -> RewardFunc:
                 out.append(fallback)
         return out
 
-    reward.__name__ = name
-    reward.__qualname__ = name
+    label = RewardSpec(name, 1.0, list(domains) if domains else None).label
+    reward.__name__ = label
+    reward.__qualname__ = label
     return reward
 
 
@@ -159,6 +168,12 @@ def reward_func(name: str, scorer_for: ScorerLookup) -> RewardFunc:
 class RewardSpec:
     name: str
     weight: float = 1.0
+    domains: list[str] | None = None  # score only these domains' rows (default: every row)
+
+    @property
+    def label(self) -> str:
+        """The reward's name in the logs (`rewards/<label>/mean`)."""
+        return f"{self.name}:{'+'.join(self.domains)}" if self.domains else self.name
 
     def validate(self) -> None:
         if self.name not in REWARDS:
@@ -177,4 +192,9 @@ def build_rewards(
         spec.validate()
     if all(spec.weight == 0 for spec in specs):
         raise ConfigError("every reward has weight 0: nothing to train on")
-    return [reward_func(s.name, scorer_for) for s in specs], [float(s.weight) for s in specs]
+    labels = [s.label for s in specs]
+    repeated = sorted({x for x in labels if labels.count(x) > 1})
+    if repeated:
+        raise ConfigError(f"rewards: {', '.join(repeated)} given twice")
+    funcs = [reward_func(s.name, scorer_for, s.domains) for s in specs]
+    return funcs, [float(s.weight) for s in specs]
