@@ -107,6 +107,11 @@ class Domain:
         """Text samples of every format for the embedded tokenizer (fixed seeds)."""
         return []
 
+    def baseline_response(self, example: dict) -> str | None:
+        """The response of a model that tracks nothing (for chess, the start board), scored
+        beside every model on the same examples; None when the domain has no such baseline."""
+        return None
+
     def add_commands(self, sub: Any) -> None:
         """Extra `python -m data_gen` commands (argparse subparsers) of this domain."""
 

@@ -27,6 +27,7 @@ def _last_per_example(rows) -> list[dict]:
 
 def metbench_score(args: argparse.Namespace) -> int:
     from data_gen.domain import get_domain
+    from evals.metbench_run import summarize_task
 
     rows = _last_per_example(read_records(args.file))
     if not rows:
@@ -35,7 +36,7 @@ def metbench_score(args: argparse.Namespace) -> int:
     if len(names) != 1:
         raise DataError(f"{args.file}: expected the rows of one domain, found {names}")
     try:
-        summary = metbench.summarize(rows, get_domain(names[0]).scorer)
+        summary = summarize_task(rows, get_domain(names[0]))
     except metbench.TargetError as exc:
         raise DataError(f"{args.file}: {exc}") from None
     print(json.dumps(summary, indent=2))
@@ -244,6 +245,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="number of actions; several give an accuracy-vs-actions sweep",
     )
     p.add_argument("--limit", type=int, default=500, help="examples per domain")
+    p.add_argument(
+        "--sweep",
+        nargs="+",
+        type=int,
+        default=[],
+        help="more numbers of actions, with --sweep-limit examples each (keys keep @N)",
+    )
+    p.add_argument("--sweep-limit", type=int, default=100, help="examples per sweep count")
+    p.add_argument(
+        "--trace-budget",
+        action="store_true",
+        help="raise --max-tokens per task to 1.25x its longest oracle trace (trained models)",
+    )
     p.set_defaults(limits={})  # per-domain limits (the train eval hook sets them)
     p.add_argument(
         "--prompt",

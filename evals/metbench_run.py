@@ -43,6 +43,8 @@ class MetbenchOptions:
     domains: list[str]
     modalities: list[str] = field(default_factory=lambda: ["text"])
     actions: list[int] = field(default_factory=lambda: [10])
+    sweep: list[int] = field(default_factory=list)  # extra action counts, sweep_limit examples
+    sweep_limit: int = 100
     limit: int = 500
     limits: dict[str, int] = field(default_factory=dict)  # per-domain limits
     prompt: str = "paper"
@@ -51,12 +53,29 @@ class MetbenchOptions:
     seed: int = 0
     batch_size: int = 16
     resume: bool = False
+    # give each selection a token budget of 1.25x its longest oracle trace (at least the
+    # backend's own): for models trained on the traces, whose answers end after them
+    trace_budget: bool = False
 
     def __post_init__(self) -> None:
-        if not 1 <= self.limit <= MAX_LIMIT:
-            raise ConfigError(f"--limit must lie in 1..{MAX_LIMIT:,}, got {self.limit}")
-        if not all(1 <= n <= 100 for n in self.actions):
-            raise ConfigError(f"--actions must lie in 1..100, got {self.actions}")
+        for name in ("limit", "sweep_limit"):
+            if not 1 <= getattr(self, name) <= MAX_LIMIT:
+                raise ConfigError(
+                    f"--{name.replace('_', '-')} must lie in 1..{MAX_LIMIT:,}, "
+                    f"got {getattr(self, name)}"
+                )
+        if not all(1 <= n <= 100 for n in [*self.actions, *self.sweep]):
+            raise ConfigError(f"--actions must lie in 1..100, got {self.actions + self.sweep}")
+
+    def counts(self) -> list[int]:
+        """Every number of actions scored: the main ones and the sweep's."""
+        return sorted({*self.actions, *self.sweep})
+
+    def limit_for(self, domain: str, n: int | None) -> int:
+        limit = self.limits.get(domain, self.limit)
+        if n is not None and n not in self.actions:
+            limit = min(limit, self.sweep_limit)
+        return limit
 
 
 @dataclass
@@ -111,14 +130,14 @@ def source(
 
 def plan(options: MetbenchOptions) -> list[Selection]:
     """Every domain's held-out selection: what the runner scores and training excludes."""
-    counts = list(dict.fromkeys(options.actions))
+    counts = options.counts()
     selections = []
     for name in options.domains:
         spec = get_domain(name)
         for n in counts if spec.has_actions else [None]:
             suffix = "" if n is None or len(counts) == 1 else f"@{n}"
             images = n if (n and "image" in options.modalities) else 0
-            limit = options.limits.get(spec.name, options.limit)
+            limit = options.limit_for(spec.name, n)
             records, where = source(spec, options.data, options.hub, options.seed, images, limit)
             examples = select_examples(records, spec, limit, n)
             manifest = {
@@ -142,20 +161,31 @@ def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
     """Select every domain's examples first (bad input fails before the model loads)."""
     selections = plan(options)
     backend = make_backend()
+    floor = getattr(backend, "max_tokens", None)
     rundir.start()  # only now: a run that failed to start leaves nothing behind
     for selection in selections:
         name = f"{selection.domain.name}-selection{selection.suffix}.json"
         write_json(rundir.path / name, selection.manifest)
     failed = False
     for selection in selections:
+        if options.trace_budget and floor is not None:
+            backend.max_tokens = trace_budget(selection, backend.tokenizer, floor)
         for modality in options.modalities:
             failed |= _run_one(options, backend, rundir, selection, modality)
     return 1 if failed else 0
 
 
+def trace_budget(selection: Selection, tokenizer: Any, floor: int) -> int:
+    """Tokens for the longest oracle trace of a selection plus a quarter, at least `floor`."""
+    longest = max(
+        len(tokenizer(selection.domain.write_trace(e))["input_ids"]) for e in selection.examples
+    )
+    return max(floor, longest + longest // 4 + 8)
+
+
 def _base_row(example: dict, spec: Domain, modality: str, style: str, n: int | None) -> dict:
     row = {"domain": spec.name, "modality": modality, "prompt": style}
-    row.update({k: example[k] for k in ROW_FIELDS[3:]})
+    row.update({k: example[k] for k in ROW_FIELDS[3:] if k in example})
     if n is not None:
         row["n_actions"] = n
     row.update({k: example[k] for k in spec.row_fields if example.get(k) is not None})
@@ -171,7 +201,7 @@ def _run_one(
     previous = rundir.compact(name) if options.resume else {}
     pending = [e for e in examples if e["example_id"] not in previous]
     rows = list(previous.values())
-    key = f"{spec.name}/{modality}" + ("" if n is None else f"@{n}")
+    key = f"{spec.name}/{modality}{selection.suffix}"  # official keys unless several counts
     step = max(1, options.batch_size * 4)
     with tqdm(total=len(examples), initial=len(rows), desc=key, unit="ex", disable=None) as bar:
         for start in range(0, len(pending), step):
@@ -185,7 +215,7 @@ def _run_one(
             rundir.append(name, new)
             rows.extend(new)
             bar.update(len(new))
-    summary = summarize(rows, spec.scorer)
+    summary = summarize_task(rows, spec)
     summary.update(expected=len(examples), status=status(summary["completed"], len(examples)))
     rundir.update_summary(key, summary)
     if summary["accuracy"] is None:
@@ -197,7 +227,19 @@ def _run_one(
     return bool(summary["errors"])
 
 
+def summarize_task(rows: list[dict], spec: Domain) -> dict:
+    """The official summary of one task's rows, plus the domain's no-tracking baseline on the
+    same examples (`baseline`) where it has one."""
+    summary = summarize(rows, spec.scorer)
+    copied = [dict(r, response=spec.baseline_response(r)) for r in rows if not r.get("error")]
+    if copied and copied[0]["response"] is not None:
+        base = summarize(copied, spec.scorer)
+        summary["baseline"] = {k: base[k] for k in BASELINE_KEYS if k in base}
+    return summary
+
+
 NO_SCORED_ROWS = "no scored rows"
+BASELINE_KEYS = ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper", "changed_square_accuracy")
 
 
 def status(completed: int, expected: int) -> str:

@@ -306,6 +306,17 @@ class BoxesDomain(ActionDomain):
     def fingerprint(self, record: dict, n: int | None) -> str:
         return fingerprint([record["initial_state"], list(record["actions"][:n]), record["box"]])
 
+    def baseline_response(self, example: dict) -> str | None:
+        """Copy the start: the asked box's contents before any operation."""
+        box = example.get("box")
+        found = re.search(
+            rf"Box {box} (?:contains (.*?)|is empty)(?=, Box \d|\.?$)",
+            str(example.get("initial_state", "")),
+        )
+        if box is None or found is None:
+            return None
+        return f"FINAL ANSWER: Box {box} contains {found.group(1) or 'nothing'}."
+
     def cut(self, record: dict, n: int | None, where: str = "record") -> dict:
         if "box" not in record:
             raise DataError(

@@ -486,5 +486,8 @@ class ChessDomain(ActionDomain):
     question = staticmethod(question)
     write_trace = staticmethod(write_trace)
 
+    def baseline_response(self, example: dict) -> str:
+        return f"FINAL ANSWER: {example['initial_state']}"  # copy the start board
+
 
 DOMAIN = ChessDomain()

@@ -200,5 +200,8 @@ class ShellDomain(ActionDomain):
     question = staticmethod(question)
     write_trace = staticmethod(write_trace)
 
+    def baseline_response(self, example: dict) -> str:
+        return f"FINAL ANSWER: {example['initial_state']}"  # the ball never moved
+
 
 DOMAIN = ShellDomain()
