@@ -13,8 +13,18 @@ import re
 from pathlib import Path
 
 from common.errors import DataError
+from evals.rundir import CONTROL_DIR
 
-_KEY = re.compile(r"^(?P<task>[^/]+/[^@]+)(?:@(?P<n>\d+))?$")
+KEY = re.compile(r"^(?P<task>[^/]+/[^@]+)(?:@(?P<n>\d+))?$")
+
+
+# MET-Bench's published text accuracies at 10 actions, chain-of-thought prompting (project
+# page; ../shared/specs/metbench.md section 9). No accuracy-vs-actions curve is published.
+REFERENCE = {
+    "shell": {"GPT-4o": 0.982, "GPT-4.1": 0.998, "Llama 4 Maverick": 0.770},
+    "chess": {"GPT-4o": 0.942, "GPT-4.1": 0.981, "Llama 4 Maverick": 0.824},
+}
+REFERENCE_ACTIONS = 10
 
 
 def _order(name: str) -> tuple:
@@ -39,6 +49,9 @@ def collect(dirs: list[str | Path]) -> list[tuple[str, dict]]:
             prefix = f"{d.name}:" if len(dirs) > 1 else ""
             for sub in sorted(subs, key=lambda s: _order(s.name)):
                 runs.append((prefix + sub.name, _load(sub / "summary.json")))
+            control = d / CONTROL_DIR / "evals" / "final" / "summary.json"
+            if control.exists():
+                runs.append((f"{prefix}{CONTROL_DIR}:final", _load(control)))
         else:
             raise DataError(f"{d}: no summary.json and no evals/*/summary.json")
     if not runs:
@@ -58,10 +71,18 @@ def _load(path: Path) -> dict:
 
 def _metbench_keys(runs: list[tuple[str, dict]]) -> list[str]:
     keys = {k for _, s in runs for k in s if not k.startswith("catbench/")}
-    return sorted(keys, key=lambda k: (_KEY.match(k)["task"], int(_KEY.match(k)["n"] or 0)))
+    return sorted(keys, key=lambda k: (KEY.match(k)["task"], int(KEY.match(k)["n"] or 0)))
 
 
-def _fmt_ci(s: dict) -> str:
+def main_keys(runs: list[tuple[str, dict]], actions: list[int] | None = None) -> list[str]:
+    """MET-Bench keys at the main numbers of actions (all keys when `actions` is None)."""
+    keys = _metbench_keys(runs)
+    if actions is None:
+        return keys
+    return [k for k in keys if KEY.match(k)["n"] is None or int(KEY.match(k)["n"]) in actions]
+
+
+def fmt_ci(s: dict) -> str:
     if s.get("accuracy") is None:
         return "no scored rows"
     low, high = s.get("accuracy_ci_lower"), s.get("accuracy_ci_upper")
@@ -104,7 +125,7 @@ def _plot_sweep(runs, keys, path: Path) -> bool:
 
     tasks: dict[str, list[int]] = {}
     for key in keys:
-        m = _KEY.match(key)
+        m = KEY.match(key)
         if m["n"]:
             tasks.setdefault(m["task"], []).append(int(m["n"]))
     tasks = {t: sorted(set(ns)) for t, ns in tasks.items() if len(set(ns)) > 1}
@@ -136,6 +157,31 @@ def _plot_sweep(runs, keys, path: Path) -> bool:
             ]
             ax.plot(x, y, marker="o", label=label)
             ax.fill_between(x, low, high, alpha=0.15)
+        last = runs[-1][1]
+        copy = [
+            (n, last[f"{task}@{n}"]["baseline"])
+            for n in ns
+            if "baseline" in last.get(f"{task}@{n}", {})
+        ]
+        if copy:
+            ax.plot(
+                [n for n, _ in copy],
+                [b["accuracy"] for _, b in copy],
+                linestyle="--",
+                color="black",
+                label="no tracking (copy the start)",
+            )
+        domain, _, modality = task.partition("/")
+        if modality == "text" and REFERENCE_ACTIONS in ns:
+            for i, (model, acc) in enumerate(REFERENCE.get(domain, {}).items()):
+                ax.plot(
+                    [REFERENCE_ACTIONS],
+                    [acc],
+                    marker="*^s"[i % 3],
+                    linestyle="none",
+                    color="black",
+                    label=f"{model} (MET-Bench, CoT)",
+                )
         ax.set_title(task)
         ax.set_xlabel("number of actions")
         ax.set_ylabel("accuracy")
@@ -188,6 +234,28 @@ def _plot_catbench(runs, keys, path: Path) -> None:
     plt.close(fig)
 
 
+def _training_lines(run_dir: Path, runs: list[tuple[str, dict]], out_dir: Path) -> list[str]:
+    """Curves over checkpoints, verdicts, rewards and sample completions of a training run."""
+    from evals import training_report as tr
+
+    actions = None
+    if (run_dir / "config.json").exists():
+        actions = json.loads((run_dir / "config.json").read_text()).get("eval", {}).get("actions")
+    keys = main_keys(runs, actions)
+    lines: list[str] = []
+    if tr.plot_curves(run_dir, keys, out_dir / "curves.png"):
+        lines += [
+            "## Held-out accuracy over training",
+            "",
+            "![Accuracy against the training step](curves.png)",
+            "",
+        ]
+    lines += tr.verdict_lines(run_dir, keys)
+    if tr.plot_rewards(run_dir, out_dir / "rewards.png"):
+        lines += ["![Mean reward against the step](rewards.png)", ""]
+    return lines + tr.sample_lines(run_dir, keys)
+
+
 def _prf(metrics: dict, cls: str) -> str:
     return "/".join(f"{metrics[cls][x]:.2f}" for x in ("precision", "recall", "f1"))
 
@@ -201,6 +269,9 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = ["# Evaluation report", "", "Runs: " + ", ".join(f"`{label}`" for label, _ in runs), ""]
     keys = _metbench_keys(runs)
+    training = len(dirs) == 1 and (Path(dirs[0]) / "evals").is_dir()
+    if training:
+        lines += _training_lines(Path(dirs[0]), runs, out_dir)
     if keys:
         _plot_accuracy(runs, keys, out_dir / "metbench_accuracy.png")
         lines += [
@@ -213,24 +284,26 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
             "|---" * (len(keys) + 1) + "|",
         ]
         for label, s in runs:
-            cells = [_fmt_ci(s[k]) if k in s else "" for k in keys]
+            cells = [fmt_ci(s[k]) if k in s else "" for k in keys]
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
         chess = [k for k in keys if k.startswith("chess/")]
         if chess:
             lines += [
                 "",
-                "Chess extras: exact FEN / exact board / changed-square accuracy / legal boards.",
+                "Chess extras: exact FEN / exact board / changed-square accuracy / legal boards "
+                "/ copy-the-start-board square accuracy on the same examples.",
                 "",
                 "| run | " + " | ".join(chess) + " |",
                 "|---" * (len(chess) + 1) + "|",
             ]
             for label, s in runs:
                 cells = [
-                    "{:.3f} / {:.3f} / {:.3f} / {:.3f}".format(
+                    "{:.3f} / {:.3f} / {:.3f} / {:.3f} / {}".format(
                         s[k].get("exact_match", 0),
                         s[k].get("exact_board_match", 0),
                         s[k].get("changed_square_accuracy", 0),
                         s[k].get("legal_board_rate", 0),
+                        fmt_ci(s[k]["baseline"]) if "baseline" in s[k] else "-",
                     )
                     if k in s
                     else ""
@@ -238,7 +311,10 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
                 ]
                 lines.append(f"| {label} | " + " | ".join(cells) + " |")
         lines += ["", "![MET-Bench accuracy](metbench_accuracy.png)", ""]
-        if _plot_sweep(runs, keys, out_dir / "accuracy_vs_actions.png"):
+        sweep_runs = runs
+        if training:  # the sweep of base, warm start and final adapter
+            sweep_runs = [r for r in runs if r[0] in ("base", "warm-start", "final")] or runs
+        if _plot_sweep(sweep_runs, keys, out_dir / "accuracy_vs_actions.png"):
             lines += ["![Accuracy vs number of actions](accuracy_vs_actions.png)", ""]
     cat = sorted({k for _, s in runs for k in s if k.startswith("catbench/")})
     if cat:

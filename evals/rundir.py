@@ -18,6 +18,9 @@ from common.errors import ConfigError, DataError
 from common.files import atomic_path, write_json
 
 PACKAGES = ("common", "data_gen", "rewards", "evals")
+# A training run folder holds evals/<name>/ (base, warm-start, checkpoint-N, final) and, once
+# the compute-matched control has run, CONTROL_DIR/evals/<name>/ in the same layout.
+CONTROL_DIR = "sft-control"
 
 
 def code_sha256() -> str:

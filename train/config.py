@@ -277,6 +277,8 @@ class EvalSection:
     domains: list[str] = field(default_factory=lambda: ["shell"])
     modalities: list[str] = field(default_factory=lambda: ["text"])
     actions: list[int] = field(default_factory=lambda: [10])
+    sweep: list[int] = field(default_factory=list)  # extra action counts (length sweep)
+    sweep_limit: int = 100  # examples per domain at each sweep count
     limit: int = 500
     limits: dict[str, int] = field(default_factory=dict)  # per-domain limit, e.g. {chess: 50}
     prompt: Literal["paper", "zero-shot", "chain-of-thought", "training"] = "training"
@@ -297,12 +299,15 @@ class EvalSection:
             domains=list(self.domains),
             modalities=list(self.modalities),
             actions=list(self.actions),
+            sweep=list(self.sweep),
+            sweep_limit=self.sweep_limit,
             limit=self.limit,
             limits=dict(self.limits),
             prompt=self.prompt,
             seed=self.seed,
             batch_size=self.batch_size,
             resume=resume,
+            trace_budget=self.prompt == "training",
         )
 
     def catbench_options(self, resume: bool = False) -> CatbenchOptions | None:
@@ -323,9 +328,10 @@ class EvalSection:
                 raise ConfigError(
                     f"eval.domains: unknown domain {d!r} (choose from {', '.join(domains())})"
                 )
-        for n in self.actions:
-            check_range("eval.actions[]", n, 1, 100)
+        for n in [*self.actions, *self.sweep]:
+            check_range("eval.actions[]" if n in self.actions else "eval.sweep[]", n, 1, 100)
         check_range("eval.limit", self.limit, 1, 1_000_000)
+        check_range("eval.sweep_limit", self.sweep_limit, 1, 1_000_000)
         for d, n in self.limits.items():
             if d not in self.domains:
                 raise ConfigError(f"eval.limits: {d!r} is not one of eval.domains {self.domains}")
@@ -354,13 +360,22 @@ class TrainConfig:
     eval: EvalSection = field(default_factory=EvalSection)
 
     def validate(self) -> None:
+        trained = {t.domain for t in self.data.tasks}
         for spec in self.rewards:
             spec.validate()
+            for d in spec.domains or []:
+                if d not in trained:
+                    raise ConfigError(
+                        f"rewards[{spec.name}].domains: {d!r} is not trained (data.tasks: "
+                        f"{', '.join(sorted(trained))})"
+                    )
         if all(s.weight == 0 for s in self.rewards):
             raise ConfigError("rewards: every weight is 0, nothing to train on")
-        if self.curriculum.enabled and self.curriculum.metric not in {s.name for s in self.rewards}:
+        labels = [s.label for s in self.rewards]
+        if self.curriculum.enabled and self.curriculum.metric not in labels:
             raise ConfigError(
-                f"curriculum.metric {self.curriculum.metric!r} is not one of the rewards"
+                f"curriculum.metric {self.curriculum.metric!r} is not one of the rewards "
+                f"({', '.join(labels)})"
             )
         world = int(os.environ.get("WORLD_SIZE", "1"))
         g = self.grpo.options

@@ -88,5 +88,9 @@ def stream(pool: TaskPool, counts: Callable[[], ActionCounts], seed: int) -> Ite
         i += 1
 
 
-def sft_rows(pool: TaskPool, counts: ActionCounts, n: int, seed: int) -> list[dict]:
-    return [pool.sft_row(pool.task(random.Random(f"sft/{seed}/{i}"), counts)) for i in range(n)]
+def sft_rows(
+    pool: TaskPool, counts: ActionCounts, n: int, seed: int, stage: str = "sft"
+) -> list[dict]:
+    """n supervised rows; `stage` names the stream (the warm start and the control differ)."""
+    rng = [random.Random(f"{stage}/{seed}/{i}") for i in range(n)]
+    return [pool.sft_row(pool.task(r, counts)) for r in rng]

@@ -17,6 +17,8 @@ from evals.report import write_report
 from evals.rundir import RunDir
 from train.config import TrainConfig
 
+COMPLETE = ".complete"
+
 
 def evaluate(
     cfg: TrainConfig,
@@ -53,6 +55,7 @@ def evaluate(
         catbench = e.catbench_options(resume)
         if catbench is not None:
             catbench_run.run(catbench, lambda: make_backend(e.catbench_max_tokens), rundir)
+    (folder / COMPLETE).touch()  # every task scored: a killed eval lacks it and is resumed
     return json.loads((folder / "summary.json").read_text())
 
 
@@ -99,9 +102,17 @@ def preserved_rng() -> Iterator[None]:
 class EvalHook(TrainerCallback):
     """On every save (main process only), evaluate base + that checkpoint's adapter."""
 
-    def __init__(self, cfg: TrainConfig, out_dir: Path, base_model: str, device: str) -> None:
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        out_dir: Path,
+        base_model: str,
+        device: str,
+        report_dir: Path | None = None,
+    ) -> None:
         self.cfg = cfg
         self.out_dir = out_dir
+        self.report_dir = report_dir or out_dir  # the run folder whose report is rewritten
         self.base_model = base_model
         self.device = device
         self.trainer: Any = None
@@ -119,6 +130,6 @@ class EvalHook(TrainerCallback):
                 str(Path(args.output_dir) / name),
                 self.device,
             )
-            write_report([str(self.out_dir)])
+            write_report([str(self.report_dir)])
         if self.trainer is not None:
             self.trainer.log(flat_metrics(summary))

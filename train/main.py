@@ -18,6 +18,7 @@ from pathlib import Path
 from common.cli import OneLineParser
 from common.config import config_changes
 from common.errors import ConfigError, DataError
+from evals.rundir import CONTROL_DIR
 from train.config import EMBEDDED, TrainConfig, load_config
 
 COMPLETE = ".complete"
@@ -29,16 +30,19 @@ def _checkpoints(folder: Path) -> list[Path]:
 
 
 def _eval_done(out: Path, name: str) -> bool:
+    """Every task of the eval was scored (its `.complete` marker) and none is incomplete."""
     path = out / "evals" / name / "summary.json"
-    if not path.exists():
+    if not path.exists() or not (path.parent / COMPLETE).exists():
         return False
     return all(s.get("status") == "complete" for s in json.loads(path.read_text()).values())
 
 
-def check_run_dir(out: Path, cfg: TrainConfig, resume: bool) -> None:
+def check_run_dir(out: Path, cfg: TrainConfig, resume: bool, control: str | None = None) -> None:
     stored = out / "config.json"
+    if control is not None and (out / CONTROL_DIR / "config.json").exists() and not resume:
+        raise ConfigError(f"{out} already holds the {control} control; use --resume")
     if stored.exists():
-        if not resume:
+        if not resume and control is None:
             raise ConfigError(f"{out} already holds a run; use --resume or another --output-dir")
         changed = config_changes(json.loads(stored.read_text()), asdict(cfg), ["grpo.steps"])
         if changed:
@@ -46,8 +50,18 @@ def check_run_dir(out: Path, cfg: TrainConfig, resume: bool) -> None:
                 f"--resume with a changed config ({', '.join(changed)}); only "
                 "grpo.steps (--max-steps) may change"
             )
-    elif resume:
+    elif resume and control is None:
         raise ConfigError(f"no run to resume in {out}")
+
+
+def check_catbench(questions: str | None) -> None:
+    """A CaT-Bench question file named by path must exist before anything trains."""
+    local = bool(questions) and Path(questions).suffix in (".jsonl", ".json", ".parquet")
+    if local and not Path(questions).is_file():
+        raise ConfigError(
+            f"eval.catbench: {questions} not found (put ../shared/catbench beside the "
+            "checkout, or set eval.catbench: null)"
+        )
 
 
 def check_writable(out: Path) -> None:
@@ -104,7 +118,28 @@ def check_lora_targets(cfg: TrainConfig, model_path: str) -> None:
         )
 
 
-def run(cfg: TrainConfig, resume: bool = False) -> int:
+def _evaluate_pending(cfg: TrainConfig, folder: Path, policy: str, device: str) -> None:
+    """Evaluate the checkpoints in `folder` that a killed run saved but did not evaluate."""
+    from train.hooks import evaluate
+
+    for ckpt in _checkpoints(folder):
+        if (ckpt / "adapter_config.json").exists() and not _eval_done(folder, ckpt.name):
+            evaluate(cfg, folder, ckpt.name, policy, str(ckpt), device)
+
+
+def _finish(cfg: TrainConfig, folder: Path, last_step: int, policy: str, device: str) -> None:
+    """evals/final: the last checkpoint's eval when it is the final adapter, else its own."""
+    from train.hooks import evaluate
+
+    saved = folder / f"checkpoint-{last_step}"
+    if _eval_done(folder, saved.name):
+        shutil.rmtree(folder / "evals" / "final", ignore_errors=True)
+        shutil.copytree(folder / "evals" / saved.name, folder / "evals" / "final")
+    elif not _eval_done(folder, "final"):
+        evaluate(cfg, folder, "final", policy, str(folder / "final"), device)
+
+
+def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> int:
     import torch
     from accelerate import PartialState
 
@@ -115,12 +150,13 @@ def run(cfg: TrainConfig, resume: bool = False) -> int:
 
     state = PartialState()
     out = Path(cfg.output_dir)
-    check_run_dir(out, cfg, resume)
+    check_run_dir(out, cfg, resume, control)
     check_writable(out)
     from data_gen.domain import scorer_for
     from rewards.functions import build_rewards
 
     build_rewards(cfg.rewards, scorer_for)  # unknown names and all-zero weights fail here
+    check_catbench(cfg.eval.catbench)
     base = prepare_base_model(cfg, out, state.is_main_process)
     state.wait_for_everyone()
     check_lora_targets(cfg, base)
@@ -145,26 +181,51 @@ def run(cfg: TrainConfig, resume: bool = False) -> int:
             evaluate(cfg, out, "warm-start", policy, device=device)
         state.wait_for_everyone()
 
+    folder = out / CONTROL_DIR if control else out
     if state.is_main_process:  # evals a killed run did not finish
-        for ckpt in _checkpoints(out):
-            if (ckpt / "adapter_config.json").exists() and not _eval_done(out, ckpt.name):
-                evaluate(cfg, out, ckpt.name, policy, str(ckpt), device)
+        _evaluate_pending(cfg, folder, policy, device)
     state.wait_for_everyone()
 
-    last_step = stages.grpo(cfg, policy, pool, out, resume, device, _checkpoints)
+    if control:
+        if state.is_main_process:
+            folder.mkdir(exist_ok=True)
+            (folder / "config.json").write_text(json.dumps({"control": control}))
+        last_step = stages.sft_control(cfg, policy, pool, out, resume, device)
+    else:
+        last_step = stages.grpo(cfg, policy, pool, out, resume, device, _checkpoints)
     if state.is_main_process:
-        final = out / "final"
-        saved = out / f"checkpoint-{last_step}"
-        if _eval_done(out, saved.name):
-            shutil.rmtree(out / "evals" / "final", ignore_errors=True)
-            shutil.copytree(out / "evals" / saved.name, out / "evals" / "final")
-        elif not _eval_done(out, "final"):
-            evaluate(cfg, out, "final", policy, str(final), device)
+        if control:
+            _evaluate_pending(cfg, folder, policy, device)
+            shutil.rmtree(folder / "evals" / "final", ignore_errors=True)
+            shutil.copytree(
+                folder / "evals" / f"checkpoint-{last_step}", folder / "evals" / "final"
+            )
+        else:
+            _finish(cfg, folder, last_step, policy, device)
+        from evals.model_card import write_model_card
         from evals.report import write_report
 
-        print(f"report: {write_report([str(out)])}", flush=True)
+        report = write_report([str(out)])
+        write_model_card(out, cfg.model.name, base, report)
+        print(f"report: {report}", flush=True)
     state.wait_for_everyone()
     return 0
+
+
+def override(
+    cfg: TrainConfig, output_dir: str | None, max_steps: int | None, seed: int | None
+) -> TrainConfig:
+    """The command-line overrides of a loaded config."""
+    if output_dir:
+        cfg.output_dir = output_dir
+    if max_steps is not None:
+        if max_steps < 1:
+            raise ConfigError("--max-steps must be positive")
+        cfg.grpo.steps = max_steps
+    if seed is not None:  # every training seed; the held-out examples (eval.seed) stay
+        cfg.data.seed = cfg.model.embedded.seed = seed
+        cfg.grpo.trl["seed"] = seed
+    return cfg
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -172,17 +233,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--config", required=True, help="a YAML file under configs/")
     parser.add_argument("--output-dir", default=None, help="overrides output_dir")
     parser.add_argument("--max-steps", type=int, default=None, help="overrides grpo.steps")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="overrides the training seeds (data.seed, grpo.seed, model.embedded.seed); the "
+        "held-out examples (eval.seed) stay the same",
+    )
     parser.add_argument("--resume", action="store_true", help="continue a killed run")
+    parser.add_argument(
+        "--control",
+        choices=["sft"],
+        default=None,
+        help="instead of GRPO, the compute-matched SFT control from the same warm start "
+        "(into DIR/sft-control)",
+    )
     args = parser.parse_args(argv)
     try:
-        cfg = load_config(args.config)
-        if args.output_dir:
-            cfg.output_dir = args.output_dir
-        if args.max_steps is not None:
-            if args.max_steps < 1:
-                raise ConfigError("--max-steps must be positive")
-            cfg.grpo.steps = args.max_steps
-        return run(cfg, args.resume)
+        cfg = override(load_config(args.config), args.output_dir, args.max_steps, args.seed)
+        return run(cfg, args.resume, args.control)
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

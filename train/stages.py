@@ -3,6 +3,7 @@ with LoRA adapters (TRL GRPOTrainer + PEFT), each resumable from its checkpoints
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -10,15 +11,18 @@ from pathlib import Path
 import torch
 from transformers import TrainerCallback
 
-from data_gen.domain import scorer_for
+from data_gen.domain import get_domain, scorer_for
 from data_gen.tasks import ActionCounts
-from rewards.functions import build_rewards
+from evals.rundir import CONTROL_DIR
+from rewards.functions import build_rewards, completion_text
 from train.config import TrainConfig
 from train.curriculum import Curriculum, CurriculumCallback
 from train.data import TaskPool, sft_rows, stream
 from train.hooks import EvalHook
 
 COMPLETE = ".complete"
+# SFTConfig settings of the control that are not GRPO's
+SFT_CONTROL = {"completion_only_loss": True, "max_length": None, "save_total_limit": None}
 
 
 def has_chat_template(model: str) -> bool:
@@ -61,6 +65,11 @@ class AccuracyStop(TrainerCallback):
         rng = random.Random(f"warm-check/{cfg.data.seed}")
         self.tasks = [pool.task(rng, counts) for _ in range(w.check_size)]
         self.prompts = [pool.prompt(t) for t in self.tasks]
+        self.rows = []  # what the reward functions see: the GRPO row with its meta fields
+        for task in self.tasks:
+            row = pool.grpo_row(task)
+            self.rows.append({**row, **json.loads(row.pop("meta"))})
+        self.traces = [get_domain(t["domain"]).write_trace(t) for t in self.tasks]
         self.history: list[tuple[int, float]] = []
 
     def on_step_end(self, args, state, control, model=None, processing_class=None, **kwargs):
@@ -70,22 +79,24 @@ class AccuracyStop(TrainerCallback):
 
         was_training = model.training
         model.eval()
-        longest = max(len(t.get("actions", ())) for t in self.tasks)
+        longest = max(len(processing_class(t)["input_ids"]) for t in self.traces)
         backend = HFBackend.from_model(
-            model, processing_class, max_tokens=16 * longest + 24, batch_size=64
+            model, processing_class, max_tokens=longest + longest // 4 + 8, batch_size=64
         )
         outputs = backend.generate(self.prompts)
         model.train(was_training)
-        right = 0
-        for task, out in zip(self.tasks, outputs, strict=True):
-            row = {"domain": task["domain"], "target": task["target"]}
+        right: dict[str, list[bool]] = {}
+        for task, row, out in zip(self.tasks, self.rows, outputs, strict=True):
             answer = scorer_for(row).parse(out.get("response", ""), row)
-            right += answer is not None and scorer_for(row).correct(answer, row)
-        accuracy = right / len(self.tasks)
+            ok = answer is not None and bool(scorer_for(row).correct(answer, row))
+            right.setdefault(task["domain"], []).append(ok)
+        accuracy = sum(map(sum, right.values())) / len(self.tasks)
         self.history.append((state.global_step, accuracy))
         if state.is_world_process_zero:
+            each = ", ".join(f"{d} {sum(v) / len(v):.2f}" for d, v in sorted(right.items()))
             print(
-                f"warm start: step {state.global_step}, training-task accuracy {accuracy:.3f}",
+                f"warm start: step {state.global_step}, training-task accuracy {accuracy:.3f} "
+                f"({each})",
                 flush=True,
             )
         if accuracy >= self.threshold:
@@ -133,6 +144,113 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
         tmp.rename(final)
     trainer.accelerator.wait_for_everyone()
     return str(final)
+
+
+def trainer_is_main() -> bool:
+    from accelerate import PartialState
+
+    return PartialState().is_main_process
+
+
+def grpo_sampled_tokens(cfg: TrainConfig, out: Path) -> int | None:
+    """Completion tokens GRPO sampled per process, from its logged mean lengths (one entry per
+    generation batch of `per_device_train_batch_size x gradient_accumulation_steps`); None
+    when the GRPO run has not finished."""
+    path = out / "final" / "trainer_state.json"
+    if not path.exists():
+        return None
+    g = cfg.grpo.options
+    batch = g["per_device_train_batch_size"] * g["gradient_accumulation_steps"]
+    history = json.loads(path.read_text()).get("log_history", [])
+    lengths = [h["completions/mean_length"] for h in history if "completions/mean_length" in h]
+    return round(sum(lengths) * batch) if lengths else None
+
+
+def control_rows(cfg: TrainConfig, pool: TaskPool, tokenizer, out: Path) -> tuple[list, dict]:
+    """The control's unique traces and its budget. GRPO trains `num_iterations` times on each
+    batch it samples, so the control sees each trace that often too. Once GRPO has run, the
+    traces add up to the completion tokens GRPO sampled (token-matched; the batch per step
+    follows); before, to the sequences it samples (`steps x batch / num_iterations`)."""
+    g = cfg.grpo.options
+    counts = ActionCounts.parse(cfg.grpo.actions)
+    passes = g["num_iterations"]
+    target = grpo_sampled_tokens(cfg, out)
+    rows, tokens, i = [], 0, 0
+    per_step = g["per_device_train_batch_size"] * g["gradient_accumulation_steps"]
+    sequences = max(1, cfg.grpo.steps * per_step // passes)
+    while (tokens < target) if target is not None else (len(rows) < sequences):
+        (row,) = sft_rows(pool, counts, 1, g["seed"], f"control/{i}")
+        rows.append(row)
+        tokens += len(tokenizer(completion_text(row["completion"]))["input_ids"])
+        i += 1
+    batch = -(-len(rows) * passes // cfg.grpo.steps)  # ceil: every trace seen `passes` times
+    budget = {
+        "matched": "tokens" if target is not None else "sequences",
+        "grpo_sampled_tokens": target,
+        "traces": len(rows),
+        "trace_tokens": tokens,
+        "passes": passes,
+        "batch": batch,
+    }
+    return rows, budget
+
+
+def sft_control(
+    cfg: TrainConfig, policy: str, pool: TaskPool, out: Path, resume: bool, device: str
+) -> int:
+    """The compute-matched control: supervised training from the same warm start, with the
+    same LoRA adapters, learning rate, schedule, optimizer steps, save steps and tasks as
+    GRPO, on oracle traces instead of sampled completions. Checkpoints and their evals go
+    to DIR/sft-control/; returns the last step."""
+    from datasets import Dataset
+    from peft import LoraConfig
+    from transformers import AutoTokenizer
+    from trl import SFTConfig, SFTTrainer
+
+    folder = out / CONTROL_DIR
+    g = cfg.grpo.options
+    tokenizer = AutoTokenizer.from_pretrained(policy)
+    rows, budget = control_rows(cfg, pool, tokenizer, out)
+    keep = ("learning_rate", "lr_scheduler_type", "warmup_steps", "warmup_ratio", "seed")
+    keep += ("weight_decay", "max_grad_norm", "adam_beta1", "adam_beta2", "optim", "bf16")
+    options = trainer_options(
+        {
+            **SFT_CONTROL,
+            **{k: g[k] for k in keep if k in g},
+            "per_device_train_batch_size": budget["batch"],
+            "save_steps": g["save_steps"],
+            "logging_steps": g["logging_steps"],
+        }
+    )
+    args = SFTConfig(
+        output_dir=str(folder),
+        max_steps=cfg.grpo.steps,
+        model_init_kwargs={"dtype": torch.float32 if device == "cpu" else "auto"},
+        **options,
+    )
+    if trainer_is_main():
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "budget.json").write_text(json.dumps(budget))
+        print(f"SFT control: {json.dumps(budget)}", flush=True)
+    hook = EvalHook(cfg, folder, policy, device, report_dir=out)
+    trainer = SFTTrainer(
+        model=policy,
+        args=args,
+        train_dataset=Dataset.from_list(rows),
+        processing_class=tokenizer,
+        peft_config=LoraConfig(task_type="CAUSAL_LM", **cfg.lora.options),
+        callbacks=[hook],
+    )
+    hook.trainer = trainer
+    last = sorted(folder.glob("checkpoint-*"), key=lambda p: int(p.name.split("-")[-1]))
+    trainer.train(resume_from_checkpoint=str(last[-1]) if resume and last else None)
+    if trainer.accelerator.is_main_process:
+        trainer.state.save_to_json(str(folder / "trainer_state.json"))
+        (folder / "README.md").unlink(
+            missing_ok=True
+        )  # TRL's card; the run's card is DIR/README.md
+    trainer.accelerator.wait_for_everyone()
+    return trainer.state.global_step
 
 
 def build_grpo_trainer(

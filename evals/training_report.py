@@ -1,0 +1,230 @@
+"""The training-run part of the report: held-out accuracy per domain against the training step
+for GRPO and the compute-matched SFT control (95% bands), mean reward against the step, the
+verdicts (does GRPO's last checkpoint beat the warm start and the control, by non-overlapping
+intervals), and sample completions at the first and last checkpoint."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from evals.report import KEY, collect, fmt_ci
+from evals.rundir import CONTROL_DIR
+
+_STEP = re.compile(r"checkpoint-(\d+)")
+
+
+def curve(folder: Path) -> list[tuple[int, dict]]:
+    """(step, summaries): the warm start (or base) at step 0, then every checkpoint."""
+    if not (folder / "evals").is_dir():
+        return []
+    runs = dict(collect([folder]))
+    start = runs.get("warm-start") or runs.get("base")
+    points = [(0, start)] if start else []
+    steps = {int(m[1]): s for label, s in runs.items() if (m := _STEP.fullmatch(label))}
+    return points + sorted(steps.items())
+
+
+def _bounds(s: dict) -> tuple[float, float, float]:
+    acc = s["accuracy"]
+    low, high = s.get("accuracy_ci_lower"), s.get("accuracy_ci_upper")
+    return acc, acc if low is None else low, acc if high is None else high
+
+
+def _series(points: list[tuple[int, dict]], key: str) -> list[tuple[int, float, float, float]]:
+    return [
+        (step, *_bounds(s[key])) for step, s in points if s.get(key, {}).get("accuracy") is not None
+    ]
+
+
+def plot_curves(out: Path, keys: list[str], path: Path) -> bool:
+    """One panel per key: GRPO and the control against the step; the base as a dotted line."""
+    import matplotlib.pyplot as plt
+
+    grpo, control = curve(out), curve(out / CONTROL_DIR)
+    if control and grpo and grpo[0][0] == 0:
+        control = [grpo[0], *control]  # both start from the same warm start
+    base = dict(collect([out])).get("base", {})
+    keys = [k for k in keys if _series(grpo, k)]
+    if not keys or len(grpo) < 2:
+        return False
+    cols = min(3, len(keys))
+    rows = -(-len(keys) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False)
+    for ax, key in zip(axes.flat, keys, strict=False):
+        for label, points in (("GRPO", grpo), ("SFT control", control)):
+            series = _series(points, key)
+            if not series:
+                continue
+            x, y, low, high = zip(*series, strict=True)
+            ax.plot(x, y, marker="o", label=label)
+            ax.fill_between(x, low, high, alpha=0.2)
+        if base.get(key, {}).get("accuracy") is not None:
+            ax.axhline(base[key]["accuracy"], linestyle=":", color="grey", label="base")
+        copy = (grpo[-1][1].get(key) or {}).get("baseline")
+        if copy and copy.get("accuracy") is not None:
+            ax.axhline(copy["accuracy"], linestyle="--", color="black", label="no tracking")
+        ax.set_title(key)
+        ax.set_xlabel("training step (0 = warm start)")
+        ax.set_ylabel("held-out accuracy")
+        ax.set_ylim(0, 1.05)
+        ax.legend(fontsize="small")
+    for ax in list(axes.flat)[len(keys) :]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def _log_history(folder: Path) -> list[dict]:
+    """The trainer's log history: the final state, else the latest checkpoint's."""
+    candidates = [folder / "final" / "trainer_state.json", folder / "trainer_state.json"]
+    ckpts = sorted(
+        (
+            p
+            for p in folder.glob("checkpoint-*/trainer_state.json")
+            if _STEP.fullmatch(p.parent.name)
+        ),
+        key=lambda p: int(p.parent.name.split("-")[1]),
+    )
+    for path in [*candidates, *reversed(ckpts)]:
+        if path.exists():
+            try:
+                return json.loads(path.read_text()).get("log_history", [])
+            except ValueError:
+                continue
+    return []
+
+
+def plot_rewards(out: Path, path: Path) -> bool:
+    """GRPO's mean reward (and each reward's mean) and the control's loss against the step."""
+    import matplotlib.pyplot as plt
+
+    history = [h for h in _log_history(out) if "reward" in h]
+    if not history:
+        return False
+    control = [h for h in _log_history(out / CONTROL_DIR) if "loss" in h]
+    fig, axes = plt.subplots(1, 2 if control else 1, figsize=(11 if control else 6, 3.8))
+    ax = axes[0] if control else axes
+    steps = [h["step"] for h in history]
+    ax.plot(steps, [h["reward"] for h in history], label="total reward", linewidth=2)
+    names = sorted({k for h in history for k in h if re.fullmatch(r"rewards/[^/]+/mean", k)})
+    for name in names:
+        ax.plot(steps, [h.get(name, float("nan")) for h in history], label=name.split("/")[1])
+    ax.set_xlabel("GRPO step")
+    ax.set_ylabel("mean reward (sampled completions)")
+    ax.legend(fontsize="small")
+    if control:
+        axes[1].plot([h["step"] for h in control], [h["loss"] for h in control])
+        axes[1].set_xlabel("control step")
+        axes[1].set_ylabel("SFT loss")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def verdict(a: dict | None, b: dict | None) -> str:
+    """'better' / 'worse' when the 95% intervals do not overlap, else 'overlap'."""
+    if not a or not b or a.get("accuracy") is None or b.get("accuracy") is None:
+        return "n/a"
+    _, a_low, a_high = _bounds(a)
+    _, b_low, b_high = _bounds(b)
+    if a_low > b_high:
+        return "better"
+    if a_high < b_low:
+        return "worse"
+    return "overlap"
+
+
+def verdict_lines(out: Path, keys: list[str]) -> list[str]:
+    grpo, control = curve(out), curve(out / CONTROL_DIR)
+    if len(grpo) < 2:
+        return []
+    start, last = grpo[0][1], grpo[-1][1]
+    control_last = control[-1][1] if len(control) > 1 else None
+    lines = [
+        "## Did GRPO help?",
+        "",
+        f"GRPO's last checkpoint (step {grpo[-1][0]}) against the warm start and against the "
+        "compute-matched SFT control's last checkpoint"
+        + (f" (step {control[-1][0]})" if control_last else " (not run: `--control sft`)")
+        + ". A verdict is `better` or `worse` only when the 95% intervals do not overlap.",
+        "",
+        "| task | warm start | GRPO | vs warm start | SFT control | vs control | "
+        "no-tracking baseline | vs baseline |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for key in keys:
+        c = control_last.get(key) if control_last else None
+        cells = [
+            fmt_ci(start[key]) if key in start else "",
+            fmt_ci(last[key]) if key in last else "",
+            verdict(last.get(key), start.get(key)),
+            fmt_ci(c) if c else "",
+            verdict(last.get(key), c) if c else "n/a",
+        ]
+        copy = (last.get(key) or {}).get("baseline")  # e.g. chess: copy the start board
+        cells += [fmt_ci(copy), verdict(last.get(key), copy)] if copy else ["", "n/a"]
+        lines.append(f"| {key} | " + " | ".join(cells) + " |")
+    return [*lines, "", *_compute_lines(out), ""]
+
+
+def _compute_lines(out: Path) -> list[str]:
+    """What each side consumed: GRPO's sampled completion tokens, the control's trace tokens."""
+    config = json.loads((out / "config.json").read_text()) if (out / "config.json").exists() else {}
+    batch = config.get("grpo", {}).get("trl", {}).get("per_device_train_batch_size")
+    sampled = [
+        h["completions/mean_length"] for h in _log_history(out) if "completions/mean_length" in h
+    ]
+    lines = []
+    if sampled and batch:
+        lines.append(
+            f"Compute: GRPO sampled {len(sampled) * batch:,} completions "
+            f"({sum(sampled) * batch:,.0f} completion tokens) per process."
+        )
+    budget = out / CONTROL_DIR / "budget.json"
+    if budget.exists():
+        b = json.loads(budget.read_text())
+        lines.append(
+            f"The control ({b.get('matched', 'sequences')}-matched) trained on "
+            f"{b['traces']:,} oracle traces ({b['trace_tokens']:,} tokens), "
+            f"{b.get('batch', '?')} per step, each seen {b['passes']} times, as GRPO uses each "
+            f"sampled batch {b['passes']} times."
+        )
+    return [" ".join(lines)] if lines else []
+
+
+def _file_for(key: str) -> str:
+    m = KEY.match(key)
+    domain, modality = m["task"].split("/")
+    return f"{domain}-{modality}" + (f"@{m['n']}" if m["n"] else "") + ".jsonl"
+
+
+def sample_lines(out: Path, keys: list[str], per_key: int = 1, chars: int = 600) -> list[str]:
+    """The first held-out completion of each task at the first and the last checkpoint."""
+    names = [label for label, _ in collect([out]) if _STEP.fullmatch(label)]
+    if not names:
+        return []
+    lines = ["## Sample completions", ""]
+    for name in dict.fromkeys([names[0], names[-1]]):
+        lines += [f"### {name}", ""]
+        for key in keys:
+            path = out / "evals" / name / _file_for(key)
+            if not path.exists():
+                continue
+            rows = [json.loads(line) for line in path.read_text().splitlines()[:per_key] if line]
+            for row in rows:
+                text = str(row.get("response", ""))
+                text = text if len(text) <= chars else text[:chars] + " ..."
+                lines += [
+                    f"{key}, `{row.get('example_id')}`, target `{row.get('target')}`:",
+                    "",
+                    "```",
+                    text.replace("```", "'''"),
+                    "```",
+                    "",
+                ]
+    return lines
