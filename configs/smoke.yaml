@@ -1,10 +1,16 @@
-# A few steps of everything, for tests and a first look (minutes on 2 CPU cores).
+# A few steps of everything, for tests and a first look (minutes on 2 CPU cores): every
+# domain of the quickstart, a length sweep and a CaT-Bench subset at every checkpoint.
 output_dir: runs/smoke
 model:
   name: embedded
   embedded: {hidden_size: 32, layers: 1, heads: 2, intermediate_size: 64, vocab_size: 512}
 data:
-  tasks: [{domain: shell}]
+  tasks:
+    - {domain: shell, weight: 2.0}
+    - {domain: chess}
+    - {domain: boxes}
+    - {domain: minecraft}
+    - {domain: procedure}
   records: 2000
 warm_start: {steps: 20, per_device_train_batch_size: 16, learning_rate: 0.003, actions: "1..3"}
 grpo:
@@ -17,7 +23,18 @@ grpo:
 curriculum: {levels: ["1..2", "2..3"], window: 2}
 rewards:
   - {name: correctness, weight: 1.0}
+  - {name: partial_credit, weight: 1.0, domains: [chess, boxes]}
   - {name: trace, weight: 0.5}
   - {name: format, weight: 0.1}
   - {name: official_score, weight: 0.0}
-eval: {domains: [shell], actions: [3], limit: 20, max_tokens: 48, batch_size: 32}
+eval:
+  domains: [shell, chess, boxes, minecraft, procedure]
+  actions: [3]
+  sweep: [2]
+  limit: 20
+  limits: {chess: 4, boxes: 6, minecraft: 6, procedure: 6}
+  sweep_limit: 4
+  max_tokens: 48
+  batch_size: 32
+  catbench: ../shared/catbench/catbench_test_real_2840.jsonl
+  catbench_subset: 8

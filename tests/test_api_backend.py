@@ -141,7 +141,7 @@ def test_api_run_scores_exactly_what_the_server_answered(server, tmp_path):
     for row in rows:
         assert row["response"] in server.answers.values()
         correct += row["response"].endswith(f": {row['target']}")
-    summary = json.loads((out / "summary.json").read_text())["shell/text@4"]
+    summary = json.loads((out / "summary.json").read_text())["shell/text"]
     assert summary["accuracy"] == correct / 40 and summary["errors"] == 0
     for path in out.iterdir():
         assert KEY not in path.read_text()
@@ -163,7 +163,7 @@ def test_retries_and_garbage_become_error_rows_then_resume_fixes_them(server, tm
     assert all(r["error_detail"] == "malformed response from server" for r in errors)
     retried = [t for t, n in server.seen.items() if n > 1]
     assert retried  # 500s were retried and then answered
-    summary = json.loads((out / "summary.json").read_text())["shell/text@4"]
+    summary = json.loads((out / "summary.json").read_text())["shell/text"]
     assert summary["errors"] == len(errors) and summary["count"] == 40 - len(errors)
     server.mode = "ok"
     assert _run(server, out, ["--resume"]).returncode == 0
@@ -300,7 +300,7 @@ def test_image_prompts_send_base64_png_parts(server, tmp_path):
     proc = _run(server, out, ["--modalities", "image", "text", "--limit", "6"])
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"shell/image@4", "shell/text@4"}
+    assert set(summary) == {"shell/image", "shell/text"}
     assert server.images == 6 * 4  # one image per action
     urls = [t for t in server.seen if "data:image/png;base64," in t]
     assert urls

@@ -43,9 +43,9 @@ def test_an_all_error_run_says_no_scored_rows_in_the_summary_and_the_report(tmp_
         rundir.check_config({"model": "x"}, resume=False)
         options = MetbenchOptions(domains=["shell"], actions=[3], limit=5)
         assert run(options, _FailingBackend, rundir) == 1
-    summary = json.loads((out / "summary.json").read_text())["shell/text@3"]
+    summary = json.loads((out / "summary.json").read_text())["shell/text"]
     assert summary["status"] == "no scored rows" and summary["accuracy"] is None
-    assert "shell/text@3: no scored rows" in capsys.readouterr().out
+    assert "shell/text: no scored rows" in capsys.readouterr().out
     report = write_report([str(out)]).read_text()
     assert "no scored rows" in report and "0.000 [0.000, 0.000]" not in report
 
@@ -82,7 +82,7 @@ def test_a_failed_start_leaves_nothing_that_blocks_the_rerun(tmp_path, tiny_mode
     _one_line_error(capsys, "missing")
     assert not out.exists()
     assert evals_main([*argv, "--model", str(tiny_model)]) == 0
-    assert json.loads((out / "summary.json").read_text())["shell/text@3"]["count"] == 3
+    assert json.loads((out / "summary.json").read_text())["shell/text"]["count"] == 3
 
 
 def test_bad_data_fails_before_the_folder_is_written(tmp_path, tiny_model, capsys):

@@ -118,7 +118,7 @@ def test_metbench_run_on_boxes_offline(tmp_path, tiny_model):
     argv = ["metbench", "run", "--model", str(tiny_model), "--domains", "boxes", "--actions", "3"]
     argv += ["--limit", "4", "--max-tokens", "8", "--prompt", "training", "--output", str(out)]
     assert evals_main(argv) == 0
-    summary = json.loads((out / "summary.json").read_text())["boxes/text@3"]
+    summary = json.loads((out / "summary.json").read_text())["boxes/text"]
     assert summary["count"] == 4 and summary["status"] == "complete"
     rows = [json.loads(line) for line in (out / "boxes-text.jsonl").read_text().splitlines()]
     assert all("box" in r and "n_ops_on_box" in r for r in rows)

@@ -99,7 +99,7 @@ def test_plugin_domain_generates_scores_and_runs_the_benchmark(tmp_path, tiny_mo
     argv += ["--actions", "3", "--limit", "2", "--max-tokens", "8", "--output", str(run)]
     proc = _run(env, *argv)
     assert proc.returncode == 0, proc.stderr
-    summary = json.loads((run / "summary.json").read_text())["counter/text@3"]
+    summary = json.loads((run / "summary.json").read_text())["counter/text"]
     assert summary["count"] == 2 and summary["status"] == "complete"
     rows = [json.loads(line) for line in (run / "counter-text.jsonl").read_text().splitlines()]
     assert [r["domain"] for r in rows] == ["counter", "counter"]

@@ -30,7 +30,7 @@ def _tasks(spec, split="test", n=N):
 
 
 def test_the_built_in_domains_are_registered():
-    assert {"boxes", "chess", "minecraft", "shell"} <= set(NAMES)
+    assert {"boxes", "chess", "minecraft", "procedure", "shell"} <= set(NAMES)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -102,11 +102,12 @@ def test_paper_and_training_prompts_end_with_the_question(name):
         assert text.rstrip().endswith(
             spec.messages(task, "text", style)[0]["content"].strip()[-60:]
         )
-        assert "FINAL ANSWER" in text.strip().splitlines()[-1]
+        if spec.scorer.answer_line:
+            assert "FINAL ANSWER" in text.strip().splitlines()[-1]
     assert task_messages(task, spec, "text", "paper") == task_messages(
         task, spec, "text", spec.paper_style
     )
-    assert task_messages(task, spec, "text", "training").rstrip().endswith("?")
+    assert "?" in task_messages(task, spec, "text", "training").strip().splitlines()[-1]
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -173,3 +174,34 @@ def test_official_score_reward_equals_the_benchmark_per_example_score(name):
     for row, answer, value in zip(rows, answers, got, strict=True):
         m = spec.scorer.example_metrics(row, answer)
         assert value == pytest.approx(m["successes"] / m["trials"])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_training_prompt_tokenizes_the_same_alone_and_before_its_answer(name, tiny_model):
+    """The embedded tokenizer never merges across the prompt/answer boundary, so the model
+    answers after the same tokens in training (prompt + trace) as at test time (prompt)."""
+    from transformers import AutoTokenizer
+
+    tokenizer = AutoTokenizer.from_pretrained(tiny_model)
+    spec = get_domain(name)
+    for task in _tasks(spec, n=5):
+        prompt = task_messages(task, spec, "text", "training")
+        alone = tokenizer(prompt)["input_ids"]
+        joined = tokenizer(prompt + spec.write_trace(task))["input_ids"]
+        assert joined[: len(alone)] == alone
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_no_tracking_baseline_answers_the_start_state(name):
+    spec = get_domain(name)
+    for task in _tasks(spec, n=10):
+        response = spec.baseline_response(task)
+        if response is None:
+            continue
+        start = dict(task, target=task["states"][0], n_actions=0)
+        if name == "boxes":
+            from data_gen.domains.boxes import statement
+
+            start["target"] = statement(int(task["box"]), task["states"][0][int(task["box"])])
+        answer = spec.scorer.parse(response, start)
+        assert answer is not None and spec.scorer.correct(answer, start), response

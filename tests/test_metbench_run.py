@@ -12,7 +12,7 @@ import pytest
 from data_gen.domain import get_domain
 from data_gen.records import read_records
 from evals.cli import main
-from rewards.metbench import summarize
+from evals.metbench_run import MetbenchOptions, plan, summarize_task, trace_budget
 
 
 def evals(*argv: str, check: bool = True, env: dict | None = None) -> subprocess.CompletedProcess:
@@ -82,7 +82,7 @@ def test_run_writes_official_files_and_summary_equals_rescoring(tiny_model, tmp_
         ):
             assert field in rows[0], field
         rescored = json.loads(evals("metbench", "score", str(out / f"{domain}-text.jsonl")).stdout)
-        entry = summary[f"{domain}/text@3"]
+        entry = summary[f"{domain}/text"]  # the official key: one number of actions
         assert {k: v for k, v in entry.items() if k not in ("expected", "status")} == rescored
         assert entry["status"] == "complete" and entry["expected"] == 12
         manifest = json.loads((out / f"{domain}-selection.json").read_text())
@@ -168,9 +168,9 @@ def test_killed_run_resumes_with_exactly_one_row_per_example(tiny_model, tmp_pat
     assert not any(r.get("error") for r in rows)
     selection = json.loads((out / "shell-selection.json").read_text())
     assert sorted(ids) == sorted(e["example_id"] for e in selection["examples"])
-    summary = json.loads((out / "summary.json").read_text())["shell/text@3"]
+    summary = json.loads((out / "summary.json").read_text())["shell/text"]
     assert summary["count"] == 60 and summary["status"] == "complete"
-    assert summary == summarize(rows, get_domain("shell").scorer) | {
+    assert summary == summarize_task(rows, get_domain("shell")) | {
         "expected": 60,
         "status": "complete",
     }
@@ -314,3 +314,32 @@ def test_two_processes_racing_for_a_run_folder_never_both_own_it(tmp_path):
         p.join(timeout=60)
     assert sorted(set(owners.values())) == [1]  # exactly one owner in every trial
     assert not any((tmp_path / str(t) / ".running").exists() for t in range(trials))
+
+
+def test_sweep_counts_get_the_sweep_limit_and_keys_keep_their_count():
+    options = MetbenchOptions(
+        domains=["shell", "minecraft"], actions=[10], sweep=[5, 20], limit=30, sweep_limit=7
+    )
+    selections = {(s.domain.name, s.actions): s for s in plan(options)}
+    assert sorted(selections, key=str) == sorted(
+        [("shell", 5), ("shell", 10), ("shell", 20), ("minecraft", None)], key=str
+    )
+    assert len(selections["shell", 10].examples) == 30
+    assert len(selections["shell", 5].examples) == len(selections["shell", 20].examples) == 7
+    assert len(selections["minecraft", None].examples) == 30  # no actions: no sweep
+    assert selections["shell", 20].suffix == "@20" and selections["minecraft", None].suffix == ""
+    single = plan(MetbenchOptions(domains=["shell"], actions=[10], limit=3))
+    assert [s.suffix for s in single] == [""]  # one count: the official key shell/text
+
+
+def test_trace_budget_covers_the_longest_oracle_trace(tiny_model):
+    from transformers import AutoTokenizer
+
+    tokenizer = AutoTokenizer.from_pretrained(tiny_model)
+    (selection,) = plan(MetbenchOptions(domains=["chess"], actions=[6], limit=4))
+    longest = max(
+        len(tokenizer(selection.domain.write_trace(e))["input_ids"]) for e in selection.examples
+    )
+    budget = trace_budget(selection, tokenizer, 8)
+    assert longest < budget <= longest * 1.25 + 8
+    assert trace_budget(selection, tokenizer, 10 * longest) == 10 * longest

@@ -172,7 +172,9 @@ def test_score_cli_keeps_the_last_row_per_example(tmp_path):
     )
     summary = json.loads(proc.stdout)
     assert summary["count"] == 2 and summary["accuracy"] == 0.5 and summary["errors"] == 0
+    baseline = summary.pop("baseline")  # answering the start position, on the same rows
     assert summary == summarize([rows[1], rows[2]], SHELL)
+    assert baseline["accuracy"] == 0.5  # both start at 1; the targets are 2 and 1
 
 
 @pytest.mark.parametrize(

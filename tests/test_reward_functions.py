@@ -179,3 +179,27 @@ def test_registry_builds_weighted_rewards_and_rejects_bad_specs():
         build_rewards([RewardSpec("parsed", 0.0)], scorer_for)
     with pytest.raises(ConfigError):
         build_rewards([], scorer_for)
+
+
+def test_a_reward_limited_to_domains_leaves_other_rows_unscored():
+    chess = get_domain("chess")
+    record = next(chess_records(ChessConfig(actions=4), "train", 0, 1))
+    task = chess.cut(record, 4)
+    rows = {
+        "domain": ["chess", "shell"],
+        "target": [task["target"], "2"],
+        "meta": [json.dumps({"initial_state": task["initial_state"]}), "{}"],
+    }
+    completions = [chess.write_trace(task), "FINAL ANSWER: 2"]
+    partial = reward_func("partial_credit", scorer_for, ["chess"])
+    exact = reward_func("correctness", scorer_for, ["shell"])
+    assert partial(None, completions, **rows) == [1.0, None]
+    assert exact(None, completions, **rows) == [None, 1.0]
+    assert partial.__name__ == "partial_credit:chess"  # TRL logs it under this name
+    funcs, _ = build_rewards(
+        [RewardSpec("correctness", 1.0, ["shell"]), RewardSpec("correctness", 1.0, ["chess"])],
+        scorer_for,
+    )
+    assert [f.__name__ for f in funcs] == ["correctness:shell", "correctness:chess"]
+    with pytest.raises(ConfigError, match="given twice"):
+        build_rewards([RewardSpec("format"), RewardSpec("format", 0.5)], scorer_for)

@@ -50,7 +50,7 @@ def test_four_examples_through_the_hf_backend(smollm2, tmp_path):
     rows = [json.loads(line) for line in (out / "shell-text.jsonl").read_text().splitlines()]
     assert len(rows) == 4 and all(r["response"] and not r.get("error") for r in rows)
     assert all(0 < r["usage"]["completion_tokens"] <= 24 for r in rows)
-    summary = json.loads((out / "summary.json").read_text())["shell/text@3"]
+    summary = json.loads((out / "summary.json").read_text())["shell/text"]
     assert summary["completed"] == 4
     backend = HFBackend(models.SMOLLM2, max_tokens=8)
     text = backend.prompt_text([{"role": "user", "content": "Which shell?"}])

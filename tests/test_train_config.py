@@ -8,6 +8,7 @@ import pytest
 
 from common.config import from_dict
 from common.errors import ConfigError
+from rewards.functions import RewardSpec
 from train.config import TrainConfig, load_config
 from train.main import main
 
@@ -160,3 +161,27 @@ def test_held_out_examples_follow_per_domain_limits():
 def test_float_action_counts_are_one_line_errors(section):
     with pytest.raises(ConfigError, match="action counts"):
         from_dict(TrainConfig, section)
+
+
+def test_seed_override_moves_every_training_seed_and_keeps_the_held_out_examples():
+    from train.main import override
+
+    cfg = override(load_config(ROOT / "configs" / "quickstart.yaml"), None, None, 1)
+    assert cfg.data.seed == cfg.model.embedded.seed == cfg.grpo.options["seed"] == 1
+    assert cfg.eval.seed == 0
+    with pytest.raises(ConfigError, match="--max-steps"):
+        override(cfg, None, 0, None)
+
+
+def test_rewards_may_name_only_trained_domains():
+    with pytest.raises(ConfigError, match=r"rewards\[correctness\]\.domains: 'chess'"):
+        TrainConfig(rewards=[RewardSpec("correctness", 1.0, ["chess"])]).validate()
+
+
+def test_a_missing_catbench_file_is_a_one_line_error_before_anything_is_written(tmp_path):
+    from train.main import check_catbench
+
+    with pytest.raises(ConfigError, match=r"eval.catbench: .*missing\.jsonl not found"):
+        check_catbench(str(tmp_path / "missing.jsonl"))
+    check_catbench(None)
+    check_catbench("some-org/catbench")  # a hub id is resolved by the runner

@@ -54,15 +54,27 @@ def _train(out: Path, *extra: str, env=None) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
 
 
-def test_pipeline_evaluates_base_warm_start_every_checkpoint_and_final(tmp_path):
+DOMAINS = ("shell", "chess", "boxes", "minecraft", "procedure")
+KEYS = [
+    *(f"{d}/text@{n}" for d in ("shell", "chess", "boxes") for n in (2, 3)),
+    "minecraft/text",
+    "procedure/text",
+    "catbench/A",
+]
+
+
+def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     out = tmp_path / "run"
     proc = _train(out)
     assert proc.returncode == 0, proc.stderr[-3000:]
     for name in ("base", "warm-start", "checkpoint-2", "checkpoint-4", "final"):
         summary = _summary(out, name)
-        assert list(summary) == ["shell/text@3"], name
-        assert summary["shell/text@3"]["count"] == 20
+        assert sorted(summary) == sorted(KEYS), name
+        assert summary["shell/text@3"]["count"] == 20 and summary["shell/text@2"]["count"] == 4
         assert summary["shell/text@3"]["accuracy_ci_method"] == "wilson"
+        assert summary["catbench/A"]["n"] == 8
+        copy = summary["chess/text@3"]["baseline"]  # copy-the-start-board, same examples
+        assert 0.5 < copy["accuracy"] < 1 and copy["accuracy_ci_lower"] < copy["accuracy"]
     for step in (2, 4):
         ckpt = out / f"checkpoint-{step}"
         assert (ckpt / "adapter_model.safetensors").exists()
@@ -70,20 +82,55 @@ def test_pipeline_evaluates_base_warm_start_every_checkpoint_and_final(tmp_path)
     state = json.loads((out / "final" / "trainer_state.json").read_text())
     logged = [h for h in state["log_history"] if "eval/shell/text@3/accuracy" in h]
     assert [h["step"] for h in logged] == [2, 4]
+    rewards = {k for h in state["log_history"] for k in h if k.startswith("rewards/")}
+    assert "rewards/partial_credit:chess+boxes/mean" in rewards
     assert list((out / "completions").glob("completions_*.parquet"))
     assert list(out.glob("runs/*/events.out.tfevents.*"))  # TensorBoard logs
     report = (out / "report.md").read_text()
     for name in ("base", "warm-start", "checkpoint-2", "checkpoint-4", "final"):
         assert f"| {name} |" in report
+    for png in ("curves.png", "rewards.png", "accuracy_vs_actions.png", "catbench.png"):
+        assert (out / png).stat().st_size > 1000, png
+    assert "## Sample completions" in report and "### checkpoint-4" in report
+    card = (out / "README.md").read_text()
+    assert "Base model: `embedded`" in card and "(report.md)" in card and "None" not in card
     assert (out / "final" / "adapter_model.safetensors").exists()
     # held-out: no training prompt is a test example
     test_ids = {
         json.loads(x)["fingerprint"]
-        for x in (out / "evals" / "base" / "shell-text.jsonl").read_text().splitlines()
+        for x in (out / "evals" / "base" / "shell-text@3.jsonl").read_text().splitlines()
     }
     assert len(test_ids) == 20
     again = _train(out)
     assert again.returncode == 2 and "already holds a run" in again.stderr
+
+    # the compute-matched control: same warm start, same steps, lr and save steps as GRPO
+    warm = (out / "warm-start" / ".complete").stat().st_mtime_ns
+    control = _train(out, "--control", "sft")
+    assert control.returncode == 0, control.stderr[-3000:]
+    assert (out / "warm-start" / ".complete").stat().st_mtime_ns == warm  # reused
+    folder = out / "sft-control"
+    for name in ("checkpoint-2", "checkpoint-4", "final"):
+        assert sorted(json.loads((folder / "evals" / name / "summary.json").read_text())) == (
+            sorted(KEYS)
+        )
+    assert (folder / "checkpoint-4" / "adapter_model.safetensors").exists()
+    history = json.loads((folder / "trainer_state.json").read_text())["log_history"]
+    assert {h["learning_rate"] for h in history if "learning_rate" in h} == {0.001}
+    assert max(h["step"] for h in history) == 4
+    budget = json.loads((folder / "budget.json").read_text())  # token-matched to GRPO's samples
+    sampled = [
+        h["completions/mean_length"] for h in state["log_history"] if "completions/mean_length" in h
+    ]
+    assert budget["matched"] == "tokens"
+    assert budget["grpo_sampled_tokens"] == round(sum(sampled) * 8)  # 8 completions a batch
+    assert budget["grpo_sampled_tokens"] <= budget["trace_tokens"]
+    assert budget["batch"] == -(-budget["traces"] * budget["passes"] // 4)
+    report = (out / "report.md").read_text()
+    assert "`sft-control:final`" in report
+    verdicts = report.split("## Did GRPO help?")[1].split("##")[0]
+    assert "(step 4)" in verdicts and verdicts.count("| shell/text@3 |") == 1
+    assert _train(out, "--control", "sft").returncode == 2  # a second control needs --resume
 
 
 def _kill_after_checkpoint_2(cmd: list[str], out: Path) -> Path:
@@ -113,7 +160,8 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     ]
     marker = _kill_after_checkpoint_2(cmd, out)
     assert marker.exists()
-    done_before = {p.name for p in (out / "evals").iterdir() if (p / "summary.json").exists()}
+    # the kill may land mid-eval: only evals that finished every task count as done
+    done_before = {p.name for p in (out / "evals").iterdir() if (p / ".complete").exists()}
     stamps = {n: (out / "evals" / n / "summary.json").stat().st_mtime_ns for n in done_before}
     warm = (out / "warm-start" / ".complete").stat().st_mtime_ns
     resumed = _train(out, "--max-steps", "10", "--resume")
@@ -125,7 +173,7 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
             assert (out / "evals" / name / "summary.json").stat().st_mtime_ns == stamp, name
     for step in (2, 4, 6, 8, 10):
         assert _summary(out, f"checkpoint-{step}")["shell/text@3"]["status"] == "complete"
-        rows = (out / "evals" / f"checkpoint-{step}" / "shell-text.jsonl").read_text()
+        rows = (out / "evals" / f"checkpoint-{step}" / "shell-text@3.jsonl").read_text()
         assert rows.count("\n") == 20  # one row per example, never duplicated
     state = json.loads((out / "checkpoint-10" / "trainer_state.json").read_text())
     steps = [h["step"] for h in state["log_history"] if "rewards/correctness/mean" in h]
@@ -169,6 +217,11 @@ def test_two_process_cpu_launch_writes_one_report(tmp_path):
     assert state["global_step"] == 4
 
 
+def _no_nan(rows: list[dict]) -> list[dict]:
+    """NaN (a reward that does not score the row's domain) as None, so equal rows compare equal."""
+    return [{k: None if v != v else v for k, v in row.items()} for row in rows]
+
+
 def test_a_resumed_run_reproduces_the_uninterrupted_one(tmp_path):
     import pyarrow.parquet as pq
     from safetensors.torch import load_file
@@ -181,7 +234,7 @@ def test_a_resumed_run_reproduces_the_uninterrupted_one(tmp_path):
     assert _train(killed, "--max-steps", "6", "--resume").returncode == 0
     for step in range(1, 7):
         name = f"completions/completions_{step:05d}.parquet"
-        a, b = (pq.read_table(d / name).to_pylist() for d in (clean, killed))
+        a, b = (_no_nan(pq.read_table(d / name).to_pylist()) for d in (clean, killed))
         assert a == b, f"step {step}: completions or rewards differ"
     for step in (2, 4, 6):
         weights = [
