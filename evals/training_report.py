@@ -172,18 +172,28 @@ def verdict_lines(out: Path, keys: list[str]) -> list[str]:
     return [*lines, "", *_compute_lines(out), ""]
 
 
+def sampled_completions(history: list[dict], batch: int) -> tuple[int, int] | None:
+    """(completions, completion tokens) GRPO sampled per process, from a trainer log history:
+    TRL logs one mean completion length per generation batch of `batch` completions."""
+    lengths = [h["completions/mean_length"] for h in history if "completions/mean_length" in h]
+    return (len(lengths) * batch, round(sum(lengths) * batch)) if lengths else None
+
+
 def _compute_lines(out: Path) -> list[str]:
     """What each side consumed: GRPO's sampled completion tokens, the control's trace tokens."""
     config = json.loads((out / "config.json").read_text()) if (out / "config.json").exists() else {}
-    batch = config.get("grpo", {}).get("trl", {}).get("per_device_train_batch_size")
-    sampled = [
-        h["completions/mean_length"] for h in _log_history(out) if "completions/mean_length" in h
-    ]
+    trl = config.get("grpo", {}).get("trl", {})
+    batch = trl.get("per_device_train_batch_size")
+    sampled = (
+        sampled_completions(_log_history(out), batch * trl.get("gradient_accumulation_steps", 1))
+        if batch
+        else None
+    )
     lines = []
-    if sampled and batch:
+    if sampled:
         lines.append(
-            f"Compute: GRPO sampled {len(sampled) * batch:,} completions "
-            f"({sum(sampled) * batch:,.0f} completion tokens) per process."
+            f"Compute: GRPO sampled {sampled[0]:,} completions "
+            f"({sampled[1]:,} completion tokens) per process."
         )
     budget = out / CONTROL_DIR / "budget.json"
     if budget.exists():

@@ -194,14 +194,9 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
     else:
         last_step = stages.grpo(cfg, policy, pool, out, resume, device, _checkpoints)
     if state.is_main_process:
-        if control:
+        if control:  # the control saves no final adapter: its last checkpoint stands for it
             _evaluate_pending(cfg, folder, policy, device)
-            shutil.rmtree(folder / "evals" / "final", ignore_errors=True)
-            shutil.copytree(
-                folder / "evals" / f"checkpoint-{last_step}", folder / "evals" / "final"
-            )
-        else:
-            _finish(cfg, folder, last_step, policy, device)
+        _finish(cfg, folder, last_step, policy, device)
         from evals.model_card import write_model_card
         from evals.report import write_report
 

@@ -14,7 +14,8 @@ from transformers import TrainerCallback
 from data_gen.domain import get_domain, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.rundir import CONTROL_DIR
-from rewards.functions import build_rewards, completion_text
+from evals.training_report import sampled_completions
+from rewards.functions import build_rewards, completion_text, rows_from_columns
 from train.config import TrainConfig
 from train.curriculum import Curriculum, CurriculumCallback
 from train.data import TaskPool, sft_rows, stream
@@ -65,10 +66,9 @@ class AccuracyStop(TrainerCallback):
         rng = random.Random(f"warm-check/{cfg.data.seed}")
         self.tasks = [pool.task(rng, counts) for _ in range(w.check_size)]
         self.prompts = [pool.prompt(t) for t in self.tasks]
-        self.rows = []  # what the reward functions see: the GRPO row with its meta fields
-        for task in self.tasks:
-            row = pool.grpo_row(task)
-            self.rows.append({**row, **json.loads(row.pop("meta"))})
+        grpo_rows = [pool.grpo_row(t) for t in self.tasks]
+        columns = {k: [r[k] for r in grpo_rows] for k in grpo_rows[0]}
+        self.rows = rows_from_columns(len(grpo_rows), columns)  # as the reward functions do
         self.traces = [get_domain(t["domain"]).write_trace(t) for t in self.tasks]
         self.history: list[tuple[int, float]] = []
 
@@ -153,17 +153,14 @@ def trainer_is_main() -> bool:
 
 
 def grpo_sampled_tokens(cfg: TrainConfig, out: Path) -> int | None:
-    """Completion tokens GRPO sampled per process, from its logged mean lengths (one entry per
-    generation batch of `per_device_train_batch_size x gradient_accumulation_steps`); None
-    when the GRPO run has not finished."""
+    """Completion tokens GRPO sampled per process; None until the GRPO run has finished."""
     path = out / "final" / "trainer_state.json"
     if not path.exists():
         return None
     g = cfg.grpo.options
     batch = g["per_device_train_batch_size"] * g["gradient_accumulation_steps"]
-    history = json.loads(path.read_text()).get("log_history", [])
-    lengths = [h["completions/mean_length"] for h in history if "completions/mean_length" in h]
-    return round(sum(lengths) * batch) if lengths else None
+    sampled = sampled_completions(json.loads(path.read_text()).get("log_history", []), batch)
+    return sampled[1] if sampled else None
 
 
 def control_rows(cfg: TrainConfig, pool: TaskPool, tokenizer, out: Path) -> tuple[list, dict]:
