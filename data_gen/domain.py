@@ -58,6 +58,10 @@ class Domain:
         """The compact prompt the embedded model is trained on."""
         raise NotImplementedError
 
+    def image_training_prompt(self, example: dict) -> list[dict]:
+        """The compact prompt with action images in place of the action lines."""
+        raise ConfigError(f"{self.name} has no action images; its training prompt is text only")
+
     def write_trace(self, task: dict) -> str:
         """The oracle completion: a step-by-step trace (if any) and the FINAL ANSWER line."""
         raise NotImplementedError
@@ -142,6 +146,11 @@ class ActionDomain(Domain):
     def training_prompt(self, example: dict) -> str:
         return prompts.numbered_prompt(self.name, example["initial_state"], example["actions"])
 
+    def image_training_prompt(self, example: dict) -> list[dict]:
+        prompts.check_images(example)
+        images = example["image_actions"][: len(example["actions"])]
+        return prompts.numbered_image_prompt(self.name, example["initial_state"], images)
+
     def tokenizer_texts(self) -> list[str]:
         texts = []
         options = {"actions": 30} if self.takes("actions") else {}
@@ -223,8 +232,10 @@ def task_messages(
     style of the domain, or one of the domain's styles."""
     spec = get_domain(domain)
     if style == "training":
+        if modality == "image":
+            return spec.image_training_prompt(dict(example, domain=spec.name))
         if modality != "text":
-            raise ConfigError("the training prompt is text only")
+            raise ConfigError(f"unknown modality {modality!r} (choose from text, image)")
         return spec.training_prompt(dict(example, domain=spec.name))
     if modality not in prompts.MODALITIES:
         raise ConfigError(f"unknown modality {modality!r} (choose from text, image)")

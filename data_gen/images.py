@@ -5,7 +5,9 @@ A fixed 5x7 glyph table (not a system font) keeps the bytes identical on every m
 
 from __future__ import annotations
 
+import base64
 import io
+from functools import lru_cache
 
 from PIL import Image, ImageDraw
 
@@ -60,3 +62,38 @@ def png_bytes(image: Image.Image) -> bytes:
 
 def new_canvas(width: int, height: int, fill: RGB = (255, 255, 255)) -> Image.Image:
     return Image.new("RGB", (width, height), fill)
+
+
+def image_bytes(url: str) -> bytes:
+    """The PNG bytes of a data URL (`data:image/png;base64,...`)."""
+    from data_gen.records import DATA_URL
+
+    if not url.startswith(DATA_URL):
+        raise ValueError(f"not a PNG data URL: {url[:40]!r}")
+    return base64.b64decode(url[len(DATA_URL) :])
+
+
+@lru_cache(maxsize=1024)
+def decode_png(png: bytes) -> Image.Image:
+    """The RGB image of PNG bytes, decoded once (action images repeat)."""
+    return Image.open(io.BytesIO(png)).convert("RGB")
+
+
+def split_images(messages: list[dict]) -> tuple[list[dict], list[bytes]]:
+    """Chat messages as vision-language processors take them: every `image_url` part becomes
+    an `{"type": "image"}` placeholder, and the PNG bytes of the images are returned in
+    order."""
+    out, images = [], []
+    for message in messages:
+        content = message["content"]
+        if isinstance(content, list):
+            parts = []
+            for part in content:
+                if part.get("type") == "image_url":
+                    images.append(image_bytes(part["image_url"]["url"]))
+                    parts.append({"type": "image"})
+                else:
+                    parts.append(part)
+            content = parts
+        out.append({**message, "content": content})
+    return out, images

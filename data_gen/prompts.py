@@ -23,6 +23,17 @@ def image_part(png: bytes) -> dict:
     return {"type": "image_url", "image_url": {"url": url}}
 
 
+def check_images(example: dict) -> list[bytes]:
+    """The task's action images; one-line error unless there is one per action."""
+    images = example.get("image_actions") or []
+    if len(images) < len(example["actions"]):
+        raise ConfigError(
+            f"{example.get('example_id')}: image modality needs an image per action "
+            f"({len(images)} images for {len(example['actions'])} actions); generate with --images"
+        )
+    return images
+
+
 def action_messages(
     example: dict,
     instructions: str,
@@ -40,12 +51,7 @@ def action_messages(
         return [{"role": "user", "content": f"{header}{body}\n{question}"}]
     if modality != "image":
         raise ConfigError(f"unknown modality {modality!r} (choose from text, image)")
-    images = example.get("image_actions") or []
-    if len(images) < len(example["actions"]):
-        raise ConfigError(
-            f"{example.get('example_id')}: image modality needs an image per action "
-            f"({len(images)} images for {len(example['actions'])} actions); generate with --images"
-        )
+    images = check_images(example)
     parts: list[dict] = []
     block = header
     for png in images[: len(example["actions"])]:
@@ -53,6 +59,19 @@ def action_messages(
         parts.append(image_part(png))
         block = f"{caption}\n"
     parts.append({"type": "text", "text": f"{block}\n{question}"})
+    return [{"role": "user", "content": parts}]
+
+
+def numbered_image_prompt(name: str, initial: object, images: Sequence[bytes]) -> list[dict]:
+    """The numbered training prompt with one image in place of each action line: one user
+    message whose text parts are exactly the text prompt's, image parts between them."""
+    parts: list[dict] = []
+    block = f"{name} start {initial}\n"
+    for k, png in enumerate(images, start=1):
+        parts.append({"type": "text", "text": f"{block}{k}. "})
+        parts.append(image_part(png))
+        block = "\n"
+    parts.append({"type": "text", "text": f"{block}?\n"})
     return [{"role": "user", "content": parts}]
 
 
