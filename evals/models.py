@@ -184,3 +184,25 @@ def model_source(path: str | os.PathLike) -> dict | None:
     """What a converted checkpoint was made from (None for any other model)."""
     file = Path(path) / SOURCE
     return json.loads(file.read_text()) if file.is_file() else None
+
+
+def is_vision_config(config) -> bool:
+    """Whether a model config (transformers `PretrainedConfig`) takes images."""
+    return "vision_config" in getattr(config, "sub_configs", {}) or hasattr(config, "vision_config")
+
+
+def is_vision_model(model: str, revision: str = "main") -> bool:
+    """Whether the model at an id or path is a vision-language model."""
+    from transformers import AutoConfig
+
+    return is_vision_config(AutoConfig.from_pretrained(model, revision=revision))
+
+
+def processing_class(model: str, revision: str = "main"):
+    """What the trainers take as `processing_class`: the processor of a vision-language
+    model (its tokenizer and image processor), the tokenizer of any other."""
+    from transformers import AutoProcessor, AutoTokenizer
+
+    if is_vision_model(model, revision):
+        return AutoProcessor.from_pretrained(model, revision=revision)
+    return AutoTokenizer.from_pretrained(model, revision=revision)

@@ -20,6 +20,15 @@ class TinyModelConfig:
     vocab_size: int = field(default=1024, metadata={"help": "BPE vocabulary size (at most)"})
     max_positions: int = field(default=4096, metadata={"help": "context length"})
     seed: int = field(default=0, metadata={"help": "initialisation seed"})
+    # A vision-language model instead: a SigLIP-style encoder, trained from scratch like the
+    # decoder, feeding the decoder through a LLaVA projector.
+    vision: bool = field(default=False, metadata={"help": "build the tiny VLM (LLaVA-style)"})
+    image_size: int = field(default=36, metadata={"help": "images are resized to this square"})
+    patch_size: int = field(
+        default=18, metadata={"help": "encoder patch; tokens per image = (size/patch)^2"}
+    )
+    vision_hidden_size: int = field(default=64, metadata={"help": "encoder width"})
+    vision_layers: int = field(default=2, metadata={"help": "encoder layers"})
 
     def validate(self) -> None:
         check_range("model.hidden_size", self.hidden_size, 8, 4096)
@@ -28,10 +37,23 @@ class TinyModelConfig:
         check_range("model.intermediate_size", self.intermediate_size, 8, 16384)
         check_range("model.vocab_size", self.vocab_size, 300, 65536)
         check_range("model.max_positions", self.max_positions, 128, 65536)
-        if self.hidden_size % self.heads:
-            from common.errors import ConfigError
+        from common.errors import ConfigError
 
+        if self.hidden_size % self.heads:
             raise ConfigError("model.hidden_size must be divisible by model.heads")
+        check_range("model.embedded.image_size", self.image_size, 4, 1024)
+        check_range("model.embedded.patch_size", self.patch_size, 1, self.image_size)
+        check_range("model.embedded.vision_hidden_size", self.vision_hidden_size, 8, 4096)
+        check_range("model.embedded.vision_layers", self.vision_layers, 1, 64)
+        if self.image_size % self.patch_size:
+            raise ConfigError("model.embedded.image_size must be a multiple of patch_size")
+        if self.vision_hidden_size % 4:
+            raise ConfigError("model.embedded.vision_hidden_size must be a multiple of 4 (heads)")
+
+    @property
+    def image_tokens(self) -> int:
+        """Tokens each image takes in the prompt."""
+        return (self.image_size // self.patch_size) ** 2
 
 
 def tokenizer_corpus(names: Sequence[str]) -> list[str]:
@@ -41,7 +63,16 @@ def tokenizer_corpus(names: Sequence[str]) -> list[str]:
     return [text for name in names for text in get_domain(name).tokenizer_texts()]
 
 
-EOS, PAD = "<|endoftext|>", "<|pad|>"
+EOS, PAD, IMAGE = "<|endoftext|>", "<|pad|>", "<image>"
+# The VLM's chat template: the raw prompt, as the text model reads it, with IMAGE where each
+# image goes; an assistant turn ends with EOS. No role markers, so a text prompt reads the
+# same to the text model and to the VLM.
+VLM_CHAT_TEMPLATE = (
+    "{% for m in messages %}{% if m['content'] is string %}{{ m['content'] }}{% else %}"
+    "{% for p in m['content'] %}{% if p['type'] == 'image' %}" + IMAGE + "{% else %}"
+    "{{ p['text'] }}{% endif %}{% endfor %}{% endif %}"
+    "{% if m['role'] == 'assistant' %}{{ eos_token }}{% endif %}{% endfor %}"
+)
 
 
 def build_tokenizer(vocab_size: int, names: Sequence[str] = ("shell", "chess")):
@@ -80,7 +111,8 @@ def build_default_model(
     domains: Sequence[str] = ("shell", "chess"),
 ) -> Path:
     """Write tokenizer + randomly initialised model to `out_dir` (created) and return it;
-    the tokenizer is trained on the formats of `domains`."""
+    the tokenizer is trained on the formats of `domains`. With `config.vision`, the model is
+    the tiny VLM and a processor is saved beside it."""
     import torch
     from transformers import LlamaConfig, LlamaForCausalLM
 
@@ -88,8 +120,10 @@ def build_default_model(
     config.validate()
     out = Path(out_dir)
     tokenizer = build_tokenizer(config.vocab_size, domains)
+    if config.vision:
+        tokenizer.add_special_tokens({"additional_special_tokens": [IMAGE]})
     torch.manual_seed(config.seed)
-    model_config = LlamaConfig(
+    text_config = LlamaConfig(
         vocab_size=len(tokenizer),
         hidden_size=config.hidden_size,
         intermediate_size=config.intermediate_size,
@@ -102,10 +136,57 @@ def build_default_model(
         eos_token_id=tokenizer.eos_token_id,
         bos_token_id=None,
     )
-    model = LlamaForCausalLM(model_config)
+    if config.vision:
+        model, processor = _vision_model(config, text_config, tokenizer)
+    else:
+        model, processor = LlamaForCausalLM(text_config), tokenizer
     model.generation_config.pad_token_id = tokenizer.pad_token_id
     model.generation_config.eos_token_id = tokenizer.eos_token_id
     out.mkdir(parents=True, exist_ok=True)
     model.save_pretrained(out)
-    tokenizer.save_pretrained(out)
+    processor.save_pretrained(out)
     return out
+
+
+def _vision_model(config: TinyModelConfig, text_config, tokenizer):
+    """LLaVA: a SigLIP vision encoder (no class token, so every patch is an image token),
+    a two-layer projector and the Llama decoder; the processor resizes each image to a
+    square and writes `image_tokens` IMAGE tokens in its place."""
+    from transformers import (
+        LlavaConfig,
+        LlavaForConditionalGeneration,
+        LlavaProcessor,
+        SiglipVisionConfig,
+    )
+    from transformers.models.siglip.image_processing_pil_siglip import SiglipImageProcessorPil
+
+    image_id = tokenizer.convert_tokens_to_ids(IMAGE)
+    vision_config = SiglipVisionConfig(
+        hidden_size=config.vision_hidden_size,
+        intermediate_size=2 * config.vision_hidden_size,
+        num_hidden_layers=config.vision_layers,
+        num_attention_heads=4,
+        image_size=config.image_size,
+        patch_size=config.patch_size,
+    )
+    model_config = LlavaConfig(
+        vision_config=vision_config,
+        text_config=text_config,
+        image_token_index=image_id,
+        image_seq_length=config.image_tokens,
+        vision_feature_select_strategy="full",
+        vision_feature_layer=-1,
+        tie_word_embeddings=True,
+    )
+    model = LlavaForConditionalGeneration(model_config)
+    size = {"height": config.image_size, "width": config.image_size}
+    processor = LlavaProcessor(
+        image_processor=SiglipImageProcessorPil(size=size),
+        tokenizer=tokenizer,
+        patch_size=config.patch_size,
+        vision_feature_select_strategy="full",
+        chat_template=VLM_CHAT_TEMPLATE,
+        image_token=IMAGE,
+        num_additional_image_tokens=0,
+    )
+    return model, processor
