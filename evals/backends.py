@@ -22,6 +22,7 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from common.errors import ConfigError
+from data_gen.images import decode_png, split_images
 from rewards.metbench import FINAL_ANSWER
 
 Prompt = str | list[dict]
@@ -84,6 +85,12 @@ def has_images(messages: Prompt) -> bool:
     )
 
 
+TEXT_MODEL_REFUSAL = (
+    "{model} is a text model and image prompts need a vision-language model (one whose config "
+    "has a vision_config); use --modalities text"
+)
+
+
 # --- Hugging Face ----------------------------------------------------------------------------
 
 
@@ -121,7 +128,10 @@ def _has_answer_line(text: str) -> bool:
 
 
 class HFBackend:
-    """Any causal LM by name or local path, optionally with a PEFT LoRA adapter."""
+    """Any causal LM or vision-language model by name or local path, optionally with a PEFT
+    LoRA adapter. A vision-language model (its config has a `vision_config`) loads with
+    `AutoModelForImageTextToText` and `AutoProcessor` and reads the images of image prompts;
+    a text model answers image prompts with a one-line refusal."""
 
     def __init__(
         self,
@@ -135,9 +145,16 @@ class HFBackend:
         device: str = "auto",
         dtype: str = "auto",
         seed: int = 0,
+        needs_images: bool = False,
     ) -> None:
         import torch
-        from transformers import AutoModelForCausalLM, AutoTokenizer
+        from transformers import (
+            AutoConfig,
+            AutoModelForCausalLM,
+            AutoModelForImageTextToText,
+            AutoProcessor,
+            AutoTokenizer,
+        )
 
         self.max_tokens = max_tokens
         self.batch_size = batch_size
@@ -153,16 +170,24 @@ class HFBackend:
             "bfloat16": torch.bfloat16,
             "float16": torch.float16,
         }[dtype]
-        from evals.models import resolve_model
+        from evals.models import is_vision_config, resolve_model
 
         model = resolve_model(model)
         try:
-            self.tokenizer = AutoTokenizer.from_pretrained(model, revision=revision)
-            self.model = AutoModelForCausalLM.from_pretrained(
-                model, revision=revision, dtype=torch_dtype
-            )
+            config = AutoConfig.from_pretrained(model, revision=revision)
+            self.processor = None
+            if is_vision_config(config):
+                self.processor = AutoProcessor.from_pretrained(model, revision=revision)
+                self.tokenizer = self.processor.tokenizer
+                loader = AutoModelForImageTextToText
+            else:
+                self.tokenizer = AutoTokenizer.from_pretrained(model, revision=revision)
+                loader = AutoModelForCausalLM
+            self.model = loader.from_pretrained(model, revision=revision, dtype=torch_dtype)
         except (OSError, ValueError) as exc:
             raise ConfigError(f"cannot load model {model!r}: {_first_line(exc)}") from None
+        if needs_images and self.processor is None:
+            raise ConfigError(TEXT_MODEL_REFUSAL.format(model=model))
         if adapter is not None:
             from peft import PeftModel
 
@@ -171,27 +196,40 @@ class HFBackend:
             except (OSError, ValueError) as exc:
                 raise ConfigError(f"cannot load adapter {adapter!r}: {_first_line(exc)}") from None
         self.model.to(device).eval()
+        self._setup()
+
+    def _setup(self) -> None:
         self.tokenizer.padding_side = "left"
         if self.tokenizer.pad_token is None:
             self.tokenizer.pad_token = self.tokenizer.eos_token
-        self.limit = getattr(self.model.config, "max_position_embeddings", None)
+        config = getattr(self.model.config, "text_config", None) or self.model.config
+        self.limit = getattr(config, "max_position_embeddings", None)
 
     @classmethod
     def from_model(
-        cls, model: Any, tokenizer: Any, max_tokens: int = 512, batch_size: int = 16
+        cls, model: Any, processing_class: Any, max_tokens: int = 512, batch_size: int = 16
     ) -> HFBackend:
-        """Wrap a model already in memory (e.g. one being trained) without loading anything."""
+        """Wrap a model already in memory (e.g. one being trained) without loading anything;
+        `processing_class` is its tokenizer, or its processor for a vision-language model."""
         backend = cls.__new__(cls)
-        backend.model, backend.tokenizer = model, tokenizer
+        backend.model = model
+        vision = hasattr(processing_class, "image_processor")
+        backend.processor = processing_class if vision else None
+        backend.tokenizer = processing_class.tokenizer if vision else processing_class
         backend.max_tokens, backend.batch_size = max_tokens, batch_size
         backend.temperature, backend.stop_at_answer, backend.seed = 0.0, True, 0
         backend.device = str(next(model.parameters()).device)
-        backend.limit = getattr(model.config, "max_position_embeddings", None)
-        tokenizer.padding_side = "left"
+        backend._setup()
         return backend
 
     def prompt_text(self, prompt: Prompt) -> str:
-        """Chat-templated text when the tokenizer has a template, else the raw text."""
+        """Chat-templated text when the tokenizer has a template, else the raw text. For a
+        vision-language model, the processor's template, with its image placeholders."""
+        if self.processor is not None and not isinstance(prompt, str):
+            messages, _ = split_images(prompt)
+            return self.processor.apply_chat_template(
+                messages, add_generation_prompt=True, tokenize=False
+            )
         if isinstance(prompt, str) or not getattr(self.tokenizer, "chat_template", None):
             return message_text(prompt)
         messages = [{"role": m["role"], "content": message_text([m])} for m in prompt]
@@ -199,18 +237,27 @@ class HFBackend:
             messages, add_generation_prompt=True, tokenize=False
         )
 
+    def _encode(self, text: str, images: list) -> dict:
+        if self.processor is None:
+            return self.tokenizer([text], add_special_tokens=True)
+        return self.processor(text=[text], images=[images] if images else None)
+
     def generate(self, prompts: Sequence[Prompt]) -> list[dict]:
         results: list[dict | None] = [None] * len(prompts)
         encoded = []
         for i, prompt in enumerate(prompts):
-            if has_images(prompt):
+            if has_images(prompt) and self.processor is None:
                 results[i] = {
                     "error": "ValueError",
                     "status_code": None,
                     "error_detail": "text model given image inputs; use --modalities text",
                 }
                 continue
-            ids = self.tokenizer(self.prompt_text(prompt), add_special_tokens=True)["input_ids"]
+            text = self.prompt_text(prompt)
+            images = (
+                [] if isinstance(prompt, str) else list(map(decode_png, split_images(prompt)[1]))
+            )
+            ids = list(self._encode(text, images)["input_ids"][0])
             if self.limit is not None and len(ids) + self.max_tokens > self.limit:
                 detail = (
                     f"prompt of {len(ids)} tokens + max_tokens {self.max_tokens} exceeds "
@@ -218,24 +265,43 @@ class HFBackend:
                 )
                 results[i] = {"error": "ValueError", "status_code": None, "error_detail": detail}
                 continue
-            encoded.append((i, ids))
-        encoded.sort(key=lambda item: -len(item[1]))  # similar lengths share a batch
-        for start in range(0, len(encoded), self.batch_size):
-            batch = encoded[start : start + self.batch_size]
-            for (i, _), out in zip(
-                batch, self._generate_batch([ids for _, ids in batch]), strict=True
-            ):
-                results[i] = out
+            encoded.append((i, ids, text, images))
+        # similar lengths share a batch; prompts with images and without are batched apart
+        encoded.sort(key=lambda item: (bool(item[3]), -len(item[1])))
+        groups = [[e for e in encoded if bool(e[3]) == flag] for flag in (False, True)]
+        for group in groups:
+            for start in range(0, len(group), self.batch_size):
+                batch = group[start : start + self.batch_size]
+                for (i, *_), out in zip(batch, self._generate_batch(batch), strict=True):
+                    results[i] = out
         return results  # type: ignore[return-value]
 
-    def _generate_batch(self, batch: list[list[int]]) -> list[dict]:
+    def _inputs(self, batch: list[tuple]) -> dict:
+        """Left-padded model inputs of a batch (pixel values too for a VLM's images)."""
+        import torch
+
+        if self.processor is not None:
+            texts = [text for _, _, text, _ in batch]
+            images = [imgs for *_, imgs in batch] if batch[0][3] else None
+            return dict(
+                self.processor(text=texts, images=images, padding=True, return_tensors="pt")
+            )
+        pad = self.tokenizer.pad_token_id
+        width = max(len(ids) for _, ids, *_ in batch)
+        return {
+            "input_ids": torch.tensor([[pad] * (width - len(ids)) + ids for _, ids, *_ in batch]),
+            "attention_mask": torch.tensor(
+                [[0] * (width - len(ids)) + [1] * len(ids) for _, ids, *_ in batch]
+            ),
+        }
+
+    def _generate_batch(self, batch: list[tuple]) -> list[dict]:
         import torch
         from transformers import StoppingCriteriaList
 
         pad = self.tokenizer.pad_token_id
-        width = max(len(ids) for ids in batch)
-        input_ids = torch.tensor([[pad] * (width - len(ids)) + ids for ids in batch])
-        mask = torch.tensor([[0] * (width - len(ids)) + [1] * len(ids) for ids in batch])
+        inputs = self._inputs(batch)
+        width = inputs["input_ids"].shape[1]
         stop = _AnswerLineStop(self.tokenizer, width, len(batch))
         kwargs: dict[str, Any] = {"do_sample": False}
         if self.temperature > 0:
@@ -243,8 +309,7 @@ class HFBackend:
             kwargs = {"do_sample": True, "temperature": self.temperature}
         with torch.inference_mode():
             output = self.model.generate(
-                input_ids=input_ids.to(self.device),
-                attention_mask=mask.to(self.device),
+                **{k: v.to(self.device) for k, v in inputs.items()},
                 max_new_tokens=self.max_tokens,
                 pad_token_id=pad,
                 eos_token_id=self.tokenizer.eos_token_id,
@@ -255,7 +320,7 @@ class HFBackend:
             )
         results = []
         eos = self.tokenizer.eos_token_id
-        for row, ids in enumerate(batch):
+        for row, (_, ids, *_) in enumerate(batch):
             new = output[row, width:].tolist()
             if eos in new:
                 new = new[: new.index(eos) + 1]

@@ -162,10 +162,11 @@ def make_backend(args: argparse.Namespace):
         stop_at_answer=args.stop_at_answer,
         device=args.device,
         dtype=args.dtype,
+        needs_images=getattr(args, "needs_images", False),
     )
 
 
-_NOT_CONFIG = ("resume", "output", "bench", "command", "func")
+_NOT_CONFIG = ("resume", "output", "bench", "command", "func", "needs_images")
 
 
 def _options(cls: type, args: argparse.Namespace):
@@ -199,12 +200,7 @@ def metbench_run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--data takes DOMAIN=PATH with DOMAIN in {', '.join(domains())}")
         data[domain] = path
     args.data = data
-    if args.prompt == "training" and "image" in args.modalities:
-        raise ConfigError("--prompt training is text only; use --modalities text")
-    if args.backend == "hf" and "image" in args.modalities:
-        raise ConfigError(
-            "the hf backend runs text models; use --modalities text (images need --backend api)"
-        )
+    args.needs_images = "image" in args.modalities
     return _run(args, runner.run, _options(runner.MetbenchOptions, args))
 
 
