@@ -338,6 +338,9 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
                         f"{m['yes_rate']:.3f} | {m['n']} |"
                     )
         lines += ["", "![CaT-Bench](catbench.png)", ""]
+    from evals.transfer import transfer_lines
+
+    lines += transfer_lines(dirs, out_dir)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))
     return path

@@ -1,0 +1,121 @@
+"""The text/image transfer matrix: training runs that saw the actions as text, as images or
+both, each judged on held-out examples with the actions as text and as images.
+
+A cell is one run's eval (warm start or final adapter) of one `domain/modality` key at the
+run's main number of actions, with its 95% interval, so the diagonal (trained and judged on
+the same modality) sits beside the transfer cells (judged on the other).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from evals.report import KEY, fmt_ci
+
+STAGES = ("warm-start", "final")
+
+
+def _summary(run: Path, stage: str, actions: list[int]) -> dict | None:
+    """The stage's summaries by `domain/modality`, at the run's main numbers of actions."""
+    path = run / "evals" / stage / "summary.json"
+    if not path.exists():
+        return None
+    out = {}
+    for key, value in json.loads(path.read_text()).items():
+        match = KEY.match(key)
+        main = match is not None and (match["n"] is None or int(match["n"]) in actions)
+        if main and not key.startswith("catbench/"):
+            out[match["task"]] = value
+    return out
+
+
+def _config(run: Path) -> dict | None:
+    path = run / "config.json"
+    config = json.loads(path.read_text()) if path.exists() else {}
+    return config if "data" in config else None
+
+
+def matrix(dirs: list[str | Path]) -> tuple[list[str], list[tuple[str, str, dict]]]:
+    """(columns, rows): columns are the `domain/modality` tasks of domains judged on both
+    modalities; rows are (trained on, stage, summaries by task) per run and stage."""
+    rows = []
+    for run in map(Path, dirs):
+        config = _config(run)
+        if config is None:
+            continue
+        label = "+".join(config["data"].get("modalities", ["text"]))
+        actions = config.get("eval", {}).get("actions", [10])
+        for stage in STAGES:
+            summary = _summary(run, stage, actions)
+            if summary is not None:
+                rows.append((label, stage, summary))
+    tasks: dict[str, set[str]] = {}
+    for _, _, summary in rows:
+        for task in summary:
+            domain, _, modality = task.partition("/")
+            tasks.setdefault(domain, set()).add(modality)
+    columns = [
+        f"{domain}/{modality}"
+        for domain, modalities in sorted(tasks.items())
+        if {"text", "image"} <= modalities
+        for modality in ("text", "image")
+    ]
+    return columns, rows
+
+
+def _plot(columns: list[str], rows: list[tuple[str, str, dict]], path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    finals = [(label, s) for label, stage, s in rows if stage == "final"] or [
+        (label, s) for label, _, s in rows
+    ]
+    fig, ax = plt.subplots(figsize=(max(5, 1.6 * len(finals) * len(columns) / 2), 3.8))
+    width = 0.8 / len(columns)
+    for c, key in enumerate(columns):
+        xs, ys, err = [], [], [[], []]
+        for r, (_, s) in enumerate(finals):
+            cell = s.get(key) or {}
+            if cell.get("accuracy") is None:
+                continue
+            acc = cell["accuracy"]
+            low, high = cell.get("accuracy_ci_lower"), cell.get("accuracy_ci_upper")
+            low, high = (acc, acc) if low is None or high is None else (low, high)
+            xs.append(r + c * width)
+            ys.append(acc)
+            err[0].append(max(0.0, acc - low))
+            err[1].append(max(0.0, high - acc))
+        ax.bar(xs, ys, width, yerr=err, capsize=3, label=f"judged on {key}")
+    ax.set_xticks(
+        [r + width * (len(columns) - 1) / 2 for r in range(len(finals))],
+        [f"trained on {label}" for label, _ in finals],
+    )
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("accuracy (95% CI)")
+    ax.set_title("Text/image transfer (final adapters)")
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def transfer_lines(dirs: list[str | Path], out_dir: Path) -> list[str]:
+    """The report section: the table, and the plot of the final adapters (`transfer.png`);
+    nothing when no run was judged on both modalities."""
+    columns, rows = matrix(dirs)
+    if not columns or not rows:
+        return []
+    _plot(columns, rows, out_dir / "transfer.png")
+    lines = [
+        "## Text/image transfer",
+        "",
+        "Held-out accuracy with 95% interval; each row is one run's eval, trained on the "
+        "modality named, judged with the actions as text and as images.",
+        "",
+        "| trained on | stage | " + " | ".join(f"judged on {c}" for c in columns) + " |",
+        "|---" * (len(columns) + 2) + "|",
+    ]
+    for label, stage, summary in rows:
+        cells = [fmt_ci(summary[c]) if c in summary else "" for c in columns]
+        lines.append(f"| {label} | {stage} | " + " | ".join(cells) + " |")
+    return [*lines, "", "![Text/image transfer](transfer.png)", ""]
