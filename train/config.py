@@ -18,6 +18,7 @@ import yaml
 from common.config import check_range, closest, coerce, from_dict
 from common.errors import ConfigError
 from data_gen.domain import domains, get_domain
+from data_gen.prompts import MODALITIES
 from data_gen.tasks import ActionCounts
 from evals.catbench_run import CatbenchOptions
 from evals.metbench_run import MetbenchOptions
@@ -58,6 +59,8 @@ class TaskSource:
 class DataSection:
     tasks: list[TaskSource] = field(default_factory=lambda: [TaskSource()])
     prompt: Literal["training", "zero-shot", "chain-of-thought"] = "training"
+    # how training tasks show their actions: text, image, or both (each task draws one)
+    modalities: list[str] = field(default_factory=lambda: ["text"])
     records: int = 20000  # training records per domain (each gives tasks of any length)
     seed: int = 0
 
@@ -65,6 +68,19 @@ class DataSection:
         if not self.tasks:
             raise ConfigError("data.tasks must name at least one domain")
         check_range("data.records", self.records, 1, 10_000_000)
+        if not self.modalities or len(set(self.modalities)) != len(self.modalities):
+            raise ConfigError("data.modalities must name text and/or image, each once")
+        for m in self.modalities:
+            if m not in MODALITIES:
+                raise ConfigError(
+                    f"data.modalities: unknown modality {m!r} (choose from text, image)"
+                )
+        if "image" in self.modalities:
+            for task in self.tasks:
+                if not get_domain(task.domain).takes("images"):
+                    raise ConfigError(
+                        f"data.modalities: {task.domain} has no action images; train it on text"
+                    )
 
 
 # --- TRL and PEFT options ---------------------------------------------------------------------
@@ -175,10 +191,23 @@ class WarmStartSection:
     check_every: int = 100
     check_actions: int = 10
     check_size: int = 64
+    # The first `first_steps` steps train on tasks of `first_actions` only, and the rows come
+    # in order: with image actions, the model learns to read one image before it tracks ten
+    # (LLaVA's alignment stage, on the domain's own action images).
+    first_steps: int = 0
+    first_actions: Any = "1"
     trl: dict[str, Any] = pass_through("trl.SFTConfig")  # noqa: RUF009
 
     def validate(self) -> None:
         check_range("warm_start.steps", self.steps, 1, 10_000_000)
+        check_range("warm_start.first_steps", self.first_steps, 0, self.steps)
+        ActionCounts.parse(self.first_actions)
+        strategy = self.trl.get("train_sampling_strategy")
+        if self.first_steps and strategy not in (None, "sequential"):
+            raise ConfigError(
+                f"warm_start.first_steps needs the rows in order; drop train_sampling_strategy "
+                f"{strategy!r}"
+            )
         check_range("warm_start.check_every", self.check_every, 1, 10_000_000)
         check_range("warm_start.check_actions", self.check_actions, 1, 100)
         check_range("warm_start.check_size", self.check_size, 1, 100_000)
@@ -202,6 +231,7 @@ class WarmStartSection:
             "warmup_steps": int(self.warmup_ratio * self.steps),
             "logging_steps": max(1, self.steps // 20),
             "save_steps": max(1, self.steps // 4),
+            **({"train_sampling_strategy": "sequential"} if self.first_steps else {}),
             **self.trl,
         }
 
@@ -377,6 +407,13 @@ class TrainConfig:
                 f"curriculum.metric {self.curriculum.metric!r} is not one of the rewards "
                 f"({', '.join(labels)})"
             )
+        if self.model.name == EMBEDDED and not self.model.embedded.vision:
+            for where in ("data", "eval"):
+                if "image" in getattr(self, where).modalities:
+                    raise ConfigError(
+                        f"{where}.modalities: image actions need a vision-language model; set "
+                        "model.embedded.vision: true"
+                    )
         world = int(os.environ.get("WORLD_SIZE", "1"))
         g = self.grpo.options
         per_device, accumulation = (

@@ -12,6 +12,7 @@ import random
 from collections.abc import Callable, Iterator
 
 from data_gen.domain import get_domain, task_messages
+from data_gen.images import decode_png, split_images
 from data_gen.tasks import ActionCounts
 from train.config import DataSection
 
@@ -31,6 +32,8 @@ class TaskPool:
             options = dict(task.options)
             if spec.takes("actions"):
                 options.setdefault("actions", max(max_actions, spec.record_actions // 10))
+            if "image" in cfg.modalities:
+                options.setdefault("images", options["actions"])
             self.sources.append((spec, spec.config(**options), task.weight))
         self.weights = [w for _, _, w in self.sources]
         self.cache: dict[tuple[str, int], dict] = {}
@@ -42,30 +45,57 @@ class TaskPool:
             self.cache[key] = next(spec.generate(config, "train", self.cfg.seed, 1, idx))
         return self.cache[key]
 
-    def task(self, rng: random.Random, counts: ActionCounts) -> dict:
-        """A training task; inputs held out for test are skipped (another record is drawn)."""
+    def task(self, rng: random.Random, counts: ActionCounts, modality: str | None = None) -> dict:
+        """A training task; inputs held out for test are skipped (another record is drawn).
+        Its modality is `modality`, else one of `data.modalities` drawn with `rng`."""
         source_index = rng.choices(range(len(self.sources)), weights=self.weights)[0]
         spec = self.sources[source_index][0]
         for _ in range(1000):
             record = self.record(source_index, rng.randrange(self.cfg.records))
             n = counts.sample(rng)
             if spec.fingerprint(record, n) not in self.exclude:
-                return spec.cut(record, n)
+                if modality is None:
+                    modality = self.draw_modality(rng)
+                return dict(spec.cut(record, n), modality=modality)
         raise RuntimeError("every drawn training task is held out for test")
 
+    def draw_modality(self, rng: random.Random) -> str:
+        modalities = self.cfg.modalities
+        return rng.choice(modalities) if len(modalities) > 1 else modalities[0]
+
     def prompt(self, task: dict) -> str | list[dict]:
+        """The task's prompt as a backend takes it (images as data-URL parts)."""
         style = "training" if self.cfg.prompt == "training" else self.cfg.prompt
-        prompt = task_messages(task, task["domain"], "text", style)
+        prompt = task_messages(task, task["domain"], task.get("modality", "text"), style)
         if self.chat and isinstance(prompt, str):
             return [{"role": "user", "content": prompt}]
         return prompt
+
+    def _prompt_columns(self, task: dict, decoded: bool) -> dict:
+        """`prompt` as TRL takes it; with image training, image placeholders in the prompt
+        and the images in an `images` column (empty for a text task): PIL images when
+        `decoded`, else PNG bytes as the `datasets` Image feature stores them (see
+        `image_columns`)."""
+        prompt = self.prompt(task)
+        if "image" not in self.cfg.modalities:
+            return {"prompt": prompt}
+        if isinstance(prompt, str):
+            raise RuntimeError("image training needs a model with a chat template (a VLM)")
+        messages, images = split_images(prompt)
+        # one content type in the column (a dataset column holds one type): text parts
+        for m in messages:
+            if isinstance(m["content"], str):
+                m["content"] = [{"type": "text", "text": m["content"]}]
+        if decoded:
+            return {"prompt": messages, "images": [decode_png(png) for png in images]}
+        return {"prompt": messages, "images": [{"bytes": png, "path": None} for png in images]}
 
     def grpo_row(self, task: dict) -> dict:
         meta = {k: task[k] for k in ("actions", "states", "initial_state") if k in task}
         spec = get_domain(task["domain"])
         meta.update({k: task[k] for k in spec.row_fields if task.get(k) is not None})
         return {
-            "prompt": self.prompt(task),
+            **self._prompt_columns(task, decoded=True),  # for a stream: no dataset features
             "domain": task["domain"],
             "target": str(task["target"]),
             "meta": json.dumps(meta),
@@ -76,15 +106,30 @@ class TaskPool:
         completion: str | list[dict] = trace
         if self.chat:
             completion = [{"role": "assistant", "content": trace}]
-        return {"prompt": self.prompt(task), "completion": completion}
+        return {**self._prompt_columns(task, decoded=False), "completion": completion}
 
 
-def stream(pool: TaskPool, counts: Callable[[], ActionCounts], seed: int) -> Iterator[dict]:
-    """Endless GRPO rows; N comes from `counts()` at the time each row is drawn."""
+def image_columns(dataset, cfg: DataSection):
+    """With image training, the `images` column of SFT rows cast to images (decoded to PIL
+    on access); otherwise the dataset unchanged."""
+    from datasets import Image, List
+
+    if "image" not in cfg.modalities:
+        return dataset
+    return dataset.cast_column("images", List(Image()))
+
+
+def stream(
+    pool: TaskPool, counts: Callable[[], ActionCounts], seed: int, block: int = 1
+) -> Iterator[dict]:
+    """Endless GRPO rows; N comes from `counts()` at the time each row is drawn. With several
+    modalities, each run of `block` rows (the prompts of one generation batch) shares one:
+    TRL's GRPOTrainer cannot process a batch that mixes prompts with and without images."""
     i = 0
     while True:
         rng = random.Random(f"grpo/{seed}/{i}")
-        yield pool.grpo_row(pool.task(rng, counts()))
+        modality = pool.draw_modality(random.Random(f"grpo-modality/{seed}/{i // block}"))
+        yield pool.grpo_row(pool.task(rng, counts(), modality))
         i += 1
 
 

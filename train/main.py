@@ -78,7 +78,7 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
     names to their cached conversion, see evals.models)."""
     from transformers import AutoConfig
 
-    from evals.models import resolve_model
+    from evals.models import is_vision_config, resolve_model
 
     if cfg.model.name == EMBEDDED:
         path = out / "base-model"
@@ -92,10 +92,17 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
         return str(path)
     name = resolve_model(cfg.model.name)
     try:
-        AutoConfig.from_pretrained(name, revision=cfg.model.revision)
+        config = AutoConfig.from_pretrained(name, revision=cfg.model.revision)
     except (OSError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ConfigError(f"model {cfg.model.name!r} not found: {first}") from None
+    if not is_vision_config(config):
+        for where in ("data", "eval"):
+            if "image" in getattr(cfg, where).modalities:
+                raise ConfigError(
+                    f"{where}.modalities: {cfg.model.name} is a text model; image actions need "
+                    "a vision-language model"
+                )
     return name
 
 
@@ -105,10 +112,14 @@ def check_lora_targets(cfg: TrainConfig, model_path: str) -> None:
     if targets == "all-linear":
         return
     import torch
-    from transformers import AutoConfig, AutoModelForCausalLM
+    from transformers import AutoConfig, AutoModelForCausalLM, AutoModelForImageTextToText
 
+    from evals.models import is_vision_config
+
+    config = AutoConfig.from_pretrained(model_path)
+    auto = AutoModelForImageTextToText if is_vision_config(config) else AutoModelForCausalLM
     with torch.device("meta"):
-        model = AutoModelForCausalLM.from_config(AutoConfig.from_pretrained(model_path))
+        model = auto.from_config(config)
     linear = {n.split(".")[-1] for n, m in model.named_modules() if isinstance(m, torch.nn.Linear)}
     missing = [t for t in targets if t not in linear]
     if missing:
@@ -208,7 +219,11 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
 
 
 def override(
-    cfg: TrainConfig, output_dir: str | None, max_steps: int | None, seed: int | None
+    cfg: TrainConfig,
+    output_dir: str | None,
+    max_steps: int | None,
+    seed: int | None,
+    modalities: list[str] | None = None,
 ) -> TrainConfig:
     """The command-line overrides of a loaded config."""
     if output_dir:
@@ -220,6 +235,10 @@ def override(
     if seed is not None:  # every training seed; the held-out examples (eval.seed) stay
         cfg.data.seed = cfg.model.embedded.seed = seed
         cfg.grpo.trl["seed"] = seed
+    if modalities is not None:
+        cfg.data.modalities = list(modalities)
+        cfg.data.validate()
+        cfg.validate()
     return cfg
 
 
@@ -235,6 +254,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="overrides the training seeds (data.seed, grpo.seed, model.embedded.seed); the "
         "held-out examples (eval.seed) stay the same",
     )
+    parser.add_argument(
+        "--modalities",
+        nargs="+",
+        choices=["text", "image"],
+        default=None,
+        help="overrides data.modalities: the same recipe trained on text, images or both "
+        "(the transfer matrix)",
+    )
     parser.add_argument("--resume", action="store_true", help="continue a killed run")
     parser.add_argument(
         "--control",
@@ -245,7 +272,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     try:
-        cfg = override(load_config(args.config), args.output_dir, args.max_steps, args.seed)
+        cfg = override(
+            load_config(args.config), args.output_dir, args.max_steps, args.seed, args.modalities
+        )
         return run(cfg, args.resume, args.control)
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -4,6 +4,7 @@ with LoRA adapters (TRL GRPOTrainer + PEFT), each resumable from its checkpoints
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -13,12 +14,13 @@ from transformers import TrainerCallback
 
 from data_gen.domain import get_domain, scorer_for
 from data_gen.tasks import ActionCounts
+from evals.models import processing_class
 from evals.rundir import CONTROL_DIR
 from evals.training_report import sampled_completions
 from rewards.functions import build_rewards, completion_text, rows_from_columns
 from train.config import TrainConfig
 from train.curriculum import Curriculum, CurriculumCallback
-from train.data import TaskPool, sft_rows, stream
+from train.data import TaskPool, image_columns, sft_rows, stream
 from train.hooks import EvalHook
 
 COMPLETE = ".complete"
@@ -27,13 +29,12 @@ SFT_CONTROL = {"completion_only_loss": True, "max_length": None, "save_total_lim
 
 
 def has_chat_template(model: str) -> bool:
-    from transformers import AutoTokenizer
-
-    return bool(getattr(AutoTokenizer.from_pretrained(model), "chat_template", None))
+    return bool(getattr(processing_class(model), "chat_template", None))
 
 
 def max_actions(cfg: TrainConfig) -> int:
-    pools = [cfg.warm_start.actions, cfg.grpo.actions, *cfg.curriculum.levels]
+    pools = [cfg.warm_start.actions, cfg.warm_start.first_actions, cfg.grpo.actions]
+    pools += cfg.curriculum.levels
     return max(max(ActionCounts.parse(p).values) for p in pools)
 
 
@@ -79,7 +80,8 @@ class AccuracyStop(TrainerCallback):
 
         was_training = model.training
         model.eval()
-        longest = max(len(processing_class(t)["input_ids"]) for t in self.traces)
+        tokenizer = getattr(processing_class, "tokenizer", processing_class)
+        longest = max(len(tokenizer(t)["input_ids"]) for t in self.traces)
         backend = HFBackend.from_model(
             model, processing_class, max_tokens=longest + longest // 4 + 8, batch_size=64
         )
@@ -106,7 +108,6 @@ class AccuracyStop(TrainerCallback):
 def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: bool) -> str:
     """Full fine-tune on traces written step by step; returns the saved model folder."""
     from datasets import Dataset
-    from transformers import AutoTokenizer
     from trl import SFTConfig, SFTTrainer
 
     final = out / "warm-start"
@@ -116,19 +117,25 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
     options = trainer_options({"seed": cfg.data.seed, **w.options})
     ckpt_dir = out / "warm-start-checkpoints"
     batch = options["per_device_train_batch_size"]
-    rows = sft_rows(pool, ActionCounts.parse(w.actions), w.steps * batch, cfg.data.seed)
+    first = sft_rows(
+        pool, ActionCounts.parse(w.first_actions), w.first_steps * batch, cfg.data.seed, "first"
+    )
+    rest = sft_rows(
+        pool, ActionCounts.parse(w.actions), (w.steps - w.first_steps) * batch, cfg.data.seed
+    )
+    rows = first + rest
     args = SFTConfig(
         output_dir=str(ckpt_dir),
         max_steps=w.steps,
         model_init_kwargs={"dtype": torch.float32},
         **options,
     )
-    tokenizer = AutoTokenizer.from_pretrained(base)
+    tokenizer = processing_class(base)
     callbacks = [AccuracyStop(cfg, pool)] if w.stop_accuracy is not None else []
     trainer = SFTTrainer(
         model=base,
         args=args,
-        train_dataset=Dataset.from_list(rows),
+        train_dataset=image_columns(Dataset.from_list(rows), cfg.data),
         processing_class=tokenizer,
         callbacks=callbacks,
     )
@@ -201,13 +208,12 @@ def sft_control(
     to DIR/sft-control/; returns the last step."""
     from datasets import Dataset
     from peft import LoraConfig
-    from transformers import AutoTokenizer
     from trl import SFTConfig, SFTTrainer
 
     folder = out / CONTROL_DIR
     g = cfg.grpo.options
-    tokenizer = AutoTokenizer.from_pretrained(policy)
-    rows, budget = control_rows(cfg, pool, tokenizer, out)
+    tokenizer = processing_class(policy)
+    rows, budget = control_rows(cfg, pool, getattr(tokenizer, "tokenizer", tokenizer), out)
     keep = ("learning_rate", "lr_scheduler_type", "warmup_steps", "warmup_ratio", "seed")
     keep += ("weight_decay", "max_grad_norm", "adam_beta1", "adam_beta2", "optim", "bf16")
     options = trainer_options(
@@ -233,7 +239,7 @@ def sft_control(
     trainer = SFTTrainer(
         model=policy,
         args=args,
-        train_dataset=Dataset.from_list(rows),
+        train_dataset=image_columns(Dataset.from_list(rows), cfg.data),
         processing_class=tokenizer,
         peft_config=LoraConfig(task_type="CAUSAL_LM", **cfg.lora.options),
         callbacks=[hook],
@@ -262,7 +268,6 @@ def build_grpo_trainer(
     and the eval hook as callbacks."""
     from datasets import IterableDataset
     from peft import LoraConfig
-    from transformers import AutoTokenizer
     from trl import GRPOConfig, GRPOTrainer
 
     g = cfg.grpo
@@ -273,8 +278,13 @@ def build_grpo_trainer(
         def __call__(self) -> ActionCounts:
             return curriculum.counts() if curriculum is not None else fixed
 
+    # prompts per generation batch, over every process
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    steps = options.get("steps_per_generation") or options["gradient_accumulation_steps"]
+    block = options["per_device_train_batch_size"] * steps * world // options["num_generations"]
     dataset = IterableDataset.from_generator(
-        stream, gen_kwargs={"pool": pool, "counts": Counts(), "seed": options["seed"]}
+        stream,
+        gen_kwargs={"pool": pool, "counts": Counts(), "seed": options["seed"], "block": block},
     )
     funcs, weights = build_rewards(cfg.rewards, scorer_for)
     args = GRPOConfig(
@@ -292,7 +302,7 @@ def build_grpo_trainer(
         reward_funcs=funcs,
         args=args,
         train_dataset=dataset,
-        processing_class=AutoTokenizer.from_pretrained(policy),
+        processing_class=processing_class(policy),
         peft_config=peft_config,
         callbacks=callbacks,
     )
