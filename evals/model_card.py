@@ -25,6 +25,7 @@ def write_model_card(out: Path, model_name: str, base_path: str, report: Path) -
     keys = main_keys(runs, config.get("eval", {}).get("actions"))
     lora = config.get("lora", {}).get("peft", {})
     tasks = ", ".join(t["domain"] for t in config["data"]["tasks"])
+    shown = " and ".join(config["data"].get("modalities", ["text"]))
     w = config["warm_start"]
     warm = "none"
     on = "the base model"
@@ -42,7 +43,8 @@ def write_model_card(out: Path, model_name: str, base_path: str, report: Path) -
         f"# {out.name}: a GRPO LoRA adapter for entity-state tracking",
         "",
         f"- Base model: `{model_name}` (loaded from `{base_path}`).",
-        f"- Trained on: {tasks} (generated train split; no held-out input).",
+        f"- Trained on: {tasks}, actions shown as {shown} (generated train split; no held-out "
+        "input).",
         f"- Warm start: {warm}.",
         f"- Adapter: LoRA r={lora.get('r', 16)}, alpha={lora.get('lora_alpha', 32)}, "
         f"targets {lora.get('target_modules', 'all-linear')}; GRPO for {config['grpo']['steps']} "

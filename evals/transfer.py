@@ -64,6 +64,22 @@ def matrix(dirs: list[str | Path]) -> tuple[list[str], list[tuple[str, str, dict
     return columns, rows
 
 
+def _baselines(columns: list[str], rows: list[tuple[str, str, dict]]) -> dict[str, float]:
+    """Each domain's no-tracking accuracy (the same examples in every run and modality)."""
+    out = {}
+    for key in columns:
+        for _, _, summary in rows:
+            level = (summary.get(key) or {}).get("baseline", {}).get("accuracy")
+            if level is not None:
+                out[key.partition("/")[0]] = level
+    return out
+
+
+def _cell(s: dict) -> str:
+    unparsed = s.get("invalid_pred_count") or 0
+    return fmt_ci(s) + (f" ({unparsed} unparsed)" if unparsed else "")
+
+
 def _plot(columns: list[str], rows: list[tuple[str, str, dict]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
@@ -86,6 +102,10 @@ def _plot(columns: list[str], rows: list[tuple[str, str, dict]], path: Path) -> 
             err[0].append(max(0.0, acc - low))
             err[1].append(max(0.0, high - acc))
         ax.bar(xs, ys, width, yerr=err, capsize=3, label=f"judged on {key}")
+    for domain, level in _baselines(columns, rows).items():
+        ax.axhline(level, color="grey", linestyle="--", linewidth=1)
+        left = ax.get_xlim()[0]
+        ax.annotate(f"{domain}: no tracking", (left, level + 0.01), fontsize="small", color="grey")
     ax.set_xticks(
         [r + width * (len(columns) - 1) / 2 for r in range(len(finals))],
         [f"trained on {label}" for label, _ in finals],
@@ -110,12 +130,15 @@ def transfer_lines(dirs: list[str | Path], out_dir: Path) -> list[str]:
         "## Text/image transfer",
         "",
         "Held-out accuracy with 95% interval; each row is one run's eval, trained on the "
-        "modality named, judged with the actions as text and as images.",
+        "modality named, judged with the actions as text and as images (the same examples). "
+        "Unparsed answers count as wrong. No tracking (the start state): "
+        + ", ".join(f"{d} {v:.3f}" for d, v in _baselines(columns, rows).items())
+        + ".",
         "",
         "| trained on | stage | " + " | ".join(f"judged on {c}" for c in columns) + " |",
         "|---" * (len(columns) + 2) + "|",
     ]
     for label, stage, summary in rows:
-        cells = [fmt_ci(summary[c]) if c in summary else "" for c in columns]
+        cells = [_cell(summary[c]) if c in summary else "" for c in columns]
         lines.append(f"| {label} | {stage} | " + " | ".join(cells) + " |")
     return [*lines, "", "![Text/image transfer](transfer.png)", ""]
