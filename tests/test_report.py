@@ -92,3 +92,47 @@ def test_verdicts_need_non_overlapping_intervals_and_curves_include_the_control(
     report = write_report([str(run)]).read_text()
     assert "![Accuracy against the training step](curves.png)" in report
     assert (run / "curves.png").exists()
+
+
+def test_the_transfer_matrix_has_a_row_per_run_and_stage(tmp_path):
+    from evals.transfer import matrix
+
+    cells = {
+        ("text",): {"text": 0.9, "image": 0.3},
+        ("image",): {"text": 0.0, "image": 0.8},
+        ("text", "image"): {"text": 0.85, "image": 0.75},
+    }
+    dirs = []
+    for modalities, accuracy in cells.items():
+        run = tmp_path / "-".join(modalities)
+        config = {"data": {"modalities": list(modalities)}, "eval": {"actions": [10]}}
+        (run / "evals").mkdir(parents=True)
+        (run / "config.json").write_text(json.dumps(config))
+        for stage, drop in (("warm-start", 0.1), ("final", 0.0)):
+            summaries = {
+                f"shell/{m}@{n}": dict(_summary(a - drop, 0.0, 1.0), baseline={"accuracy": 0.31})
+                for m, a in accuracy.items()
+                for n in (5, 10)  # a sweep: only the main count (10) is a cell
+            }
+            summaries["shell/text@10"]["invalid_pred_count"] = 3
+            summaries["chess/text@10"] = _summary(0.1, 0.0, 0.2)  # judged on text only
+            (run / "evals" / stage).mkdir()
+            (run / "evals" / stage / "summary.json").write_text(json.dumps(summaries))
+        dirs.append(run)
+    columns, rows = matrix(dirs)
+    assert columns == ["shell/text", "shell/image"]
+    assert [(label, stage) for label, stage, _ in rows] == [
+        (label, stage)
+        for label in ("text", "image", "text+image")
+        for stage in ("warm-start", "final")
+    ]
+    assert rows[3][2]["shell/image"]["accuracy"] == 0.8  # image run, final
+    assert abs(rows[2][2]["shell/image"]["accuracy"] - 0.7) < 1e-9  # its warm start
+    report = write_report([str(d) for d in dirs], out=str(tmp_path / "out")).read_text()
+    section = report[report.index("## Text/image transfer") :]
+    assert (
+        "| text+image | final | 0.850 [0.000, 1.000] (3 unparsed) | 0.750 [0.000, 1.000] |"
+        in section
+    )
+    assert "No tracking (the start state): shell 0.310." in section
+    assert Image.open(tmp_path / "out" / "transfer.png").size[0] > 100
