@@ -258,3 +258,121 @@ def test_the_image_training_prompt_shows_an_image_in_place_of_each_action(name):
         task_messages(spec.cut(dict(record, image_actions=None), 4), name, "image", "training")
     with pytest.raises(ConfigError, match="minecraft has no action images"):
         get_domain("minecraft").image_training_prompt({})
+
+
+@pytest.fixture(scope="module")
+def tiny_idefics3(tmp_path_factory) -> Path:
+    """A tiny random model of SmolVLM's architecture (Idefics3: SigLIP encoder, pixel shuffle,
+    Llama decoder) with its processor, built here: any VLM, not only the embedded LLaVA."""
+    from transformers import (
+        Idefics3Config,
+        Idefics3ForConditionalGeneration,
+        Idefics3Processor,
+        LlamaConfig,
+    )
+    from transformers.models.idefics3.configuration_idefics3 import Idefics3VisionConfig
+    from transformers.models.idefics3.image_processing_pil_idefics3 import (
+        Idefics3ImageProcessorPil,
+    )
+
+    from train.default_model import VLM_CHAT_TEMPLATE, build_tokenizer
+
+    tokenizer = build_tokenizer(512, ["shell"])
+    special = ["<fake_token_around_image>", "<image>", "<global-img>", "<end_of_utterance>"]
+    tokenizer.add_special_tokens({"additional_special_tokens": special})
+    size = {"longest_edge": 32}
+    processor = Idefics3Processor(
+        image_processor=Idefics3ImageProcessorPil(
+            do_image_splitting=False, size=size, max_image_size=size
+        ),
+        tokenizer=tokenizer,
+        image_seq_len=4,  # (32 / 8)^2 patches, pixel-shuffled by 2
+        chat_template=VLM_CHAT_TEMPLATE,
+    )
+    text = LlamaConfig(
+        vocab_size=len(tokenizer),
+        hidden_size=32,
+        intermediate_size=64,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        num_key_value_heads=2,
+        tie_word_embeddings=True,
+        pad_token_id=tokenizer.pad_token_id,
+        eos_token_id=tokenizer.eos_token_id,
+        bos_token_id=None,
+    )
+    vision = Idefics3VisionConfig(
+        hidden_size=16,
+        intermediate_size=32,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        image_size=32,
+        patch_size=8,
+    )
+    config = Idefics3Config(
+        vision_config=vision.to_dict(),
+        text_config=text.to_dict(),
+        scale_factor=2,
+        image_token_id=tokenizer.convert_tokens_to_ids("<image>"),
+        pad_token_id=tokenizer.pad_token_id,
+        tie_word_embeddings=True,
+    )
+    torch.manual_seed(0)
+    model = Idefics3ForConditionalGeneration(config)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(torch.randn_like(p) * 0.5)  # answers that differ by prompt
+    model.generation_config.pad_token_id = tokenizer.pad_token_id
+    model.generation_config.eos_token_id = tokenizer.eos_token_id
+    path = tmp_path_factory.mktemp("tiny-idefics3")
+    model.save_pretrained(path)
+    processor.save_pretrained(path)
+    return path
+
+
+def test_an_idefics3_model_reads_image_prompts_batched_as_one_at_a_time(tiny_idefics3):
+    from evals.backends import HFBackend
+
+    tasks = _tasks(6, 4)
+    prompts = [task_messages(t, "shell", "image", "training") for t in tasks]
+    prompts.append(task_messages(tasks[1], "shell", "image", "paper"))
+    backend = HFBackend(str(tiny_idefics3), max_tokens=8, batch_size=3, stop_at_answer=False)
+    assert type(backend.model).__name__ == "Idefics3ForConditionalGeneration"
+    batched = backend.generate(prompts)
+    single = [backend.generate([p])[0] for p in prompts]
+    assert [b["response"] for b in batched] == [s["response"] for s in single]
+    assert len({b["response"] for b in batched}) > 2
+
+
+def test_one_grpo_step_on_an_idefics3_model(tiny_idefics3, tmp_path, monkeypatch):
+    from rewards import functions
+    from rewards.functions import RewardSpec
+    from train import stages
+    from train.config import load_config
+    from train.data import TaskPool
+
+    monkeypatch.setitem(
+        functions.REWARDS, "length", (lambda text, row, scorer: len(text) / 100, 0.0)
+    )
+    cfg = load_config(ROOT / "configs" / "smoke-image.yaml")
+    cfg.model.name, cfg.output_dir = str(tiny_idefics3), str(tmp_path)
+    cfg.data.modalities = ["image"]
+    cfg.rewards = [RewardSpec("length", 1.0)]
+    cfg.grpo.steps, cfg.grpo.actions = 1, "2"
+    cfg.grpo.trl.update(
+        per_device_train_batch_size=4,
+        num_generations=2,
+        max_completion_length=8,
+        mask_truncated_completions=False,
+        save_steps=1000,
+        learning_rate=1e-2,
+    )
+    pool = TaskPool(cfg.data, 2, set(), chat=True)
+    trainer = stages.build_grpo_trainer(cfg, str(tiny_idefics3), pool, tmp_path, "cpu", None)
+    before = {n: p.detach().clone() for n, p in trainer.model.named_parameters() if "lora_" in n}
+    trainer.train()
+    after = dict(trainer.model.named_parameters())
+    changed = [n for n in before if not torch.equal(before[n], after[n])]
+    # the encoder's and the connector's adapters moved: the loss flowed through the images
+    assert any("vision_model" in n for n in changed) and any("connector" in n for n in changed)
+    assert any("text_model" in n for n in changed)
