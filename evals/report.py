@@ -111,9 +111,16 @@ def _plot_accuracy(runs, keys, path: Path) -> None:
     ax.set_xticks(
         [i + width * (len(runs) - 1) / 2 for i in range(len(keys))], keys, rotation=30, ha="right"
     )
+    save_accuracy_plot(fig, ax, "MET-Bench accuracy", path)
+
+
+def save_accuracy_plot(fig, ax, title: str, path: Path) -> None:
+    """Accuracy axes (0 to 1, the 95% CI label), the title and legend; saved and closed."""
+    import matplotlib.pyplot as plt
+
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("accuracy (95% CI)")
-    ax.set_title("MET-Bench accuracy")
+    ax.set_title(title)
     ax.legend(fontsize="small")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from evals.report import KEY, fmt_ci
+from evals.report import KEY, fmt_ci, save_accuracy_plot
 
 STAGES = ("warm-start", "final")
 
@@ -110,13 +110,7 @@ def _plot(columns: list[str], rows: list[tuple[str, str, dict]], path: Path) -> 
         [r + width * (len(columns) - 1) / 2 for r in range(len(finals))],
         [f"trained on {label}" for label, _ in finals],
     )
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("accuracy (95% CI)")
-    ax.set_title("Text/image transfer (final adapters)")
-    ax.legend(fontsize="small")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_accuracy_plot(fig, ax, "Text/image transfer (final adapters)", path)
 
 
 def transfer_lines(dirs: list[str | Path], out_dir: Path) -> list[str]:

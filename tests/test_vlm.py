@@ -187,7 +187,8 @@ def test_image_training_needs_images_and_a_vlm(tmp_path):
         load(model={"embedded": {"vision": True, "image_size": 30, "patch_size": 12}})
 
 
-def test_one_grpo_step_on_image_prompts_changes_the_lora_weights(tiny_vlm, tmp_path, monkeypatch):
+def _one_image_grpo_step(model: Path, tmp_path: Path, monkeypatch, generations: int, tokens: int):
+    """One GRPO step on 4 image prompts from smoke-image.yaml: (trainer, parameters before)."""
     from rewards import functions
     from rewards.functions import RewardSpec
     from train import stages
@@ -199,22 +200,27 @@ def test_one_grpo_step_on_image_prompts_changes_the_lora_weights(tiny_vlm, tmp_p
         functions.REWARDS, "length", (lambda text, row, scorer: len(text) / 100, 0.0)
     )
     cfg = load_config(ROOT / "configs" / "smoke-image.yaml")
-    cfg.output_dir = str(tmp_path)
-    cfg.data.modalities = ["image"]
+    cfg.model.name, cfg.output_dir = str(model), str(tmp_path)
+    cfg.data.modalities = ["image"]  # every generation batch shows images
     cfg.rewards = [RewardSpec("length", 1.0)]
     cfg.grpo.steps, cfg.grpo.actions = 1, "3"
     cfg.grpo.trl.update(
         per_device_train_batch_size=4,
-        num_generations=4,
-        max_completion_length=12,
+        num_generations=generations,
+        max_completion_length=tokens,
         mask_truncated_completions=False,
         save_steps=1000,  # no checkpoint, no eval hook
         learning_rate=1e-2,
     )
     pool = TaskPool(cfg.data, 3, set(), chat=True)
-    trainer = stages.build_grpo_trainer(cfg, str(tiny_vlm), pool, tmp_path, "cpu", None)
+    trainer = stages.build_grpo_trainer(cfg, str(model), pool, tmp_path, "cpu", None)
     before = {n: p.detach().clone() for n, p in trainer.model.named_parameters()}
     trainer.train()
+    return trainer, before
+
+
+def test_one_grpo_step_on_image_prompts_changes_the_lora_weights(tiny_vlm, tmp_path, monkeypatch):
+    trainer, before = _one_image_grpo_step(tiny_vlm, tmp_path, monkeypatch, 4, 12)
     after = dict(trainer.model.named_parameters())
     lora = [n for n in before if "lora_" in n]
     changed = {n for n in lora if not torch.equal(before[n], after[n])}
@@ -345,32 +351,8 @@ def test_an_idefics3_model_reads_image_prompts_batched_as_one_at_a_time(tiny_ide
 
 
 def test_one_grpo_step_on_an_idefics3_model(tiny_idefics3, tmp_path, monkeypatch):
-    from rewards import functions
-    from rewards.functions import RewardSpec
-    from train import stages
-    from train.config import load_config
-    from train.data import TaskPool
-
-    monkeypatch.setitem(
-        functions.REWARDS, "length", (lambda text, row, scorer: len(text) / 100, 0.0)
-    )
-    cfg = load_config(ROOT / "configs" / "smoke-image.yaml")
-    cfg.model.name, cfg.output_dir = str(tiny_idefics3), str(tmp_path)
-    cfg.data.modalities = ["image"]
-    cfg.rewards = [RewardSpec("length", 1.0)]
-    cfg.grpo.steps, cfg.grpo.actions = 1, "2"
-    cfg.grpo.trl.update(
-        per_device_train_batch_size=4,
-        num_generations=2,
-        max_completion_length=8,
-        mask_truncated_completions=False,
-        save_steps=1000,
-        learning_rate=1e-2,
-    )
-    pool = TaskPool(cfg.data, 2, set(), chat=True)
-    trainer = stages.build_grpo_trainer(cfg, str(tiny_idefics3), pool, tmp_path, "cpu", None)
-    before = {n: p.detach().clone() for n, p in trainer.model.named_parameters() if "lora_" in n}
-    trainer.train()
+    trainer, before = _one_image_grpo_step(tiny_idefics3, tmp_path, monkeypatch, 2, 8)
+    before = {n: p for n, p in before.items() if "lora_" in n}
     after = dict(trainer.model.named_parameters())
     changed = [n for n in before if not torch.equal(before[n], after[n])]
     # the encoder's and the connector's adapters moved: the loss flowed through the images
