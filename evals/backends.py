@@ -226,16 +226,25 @@ class HFBackend:
         """Chat-templated text when the tokenizer has a template, else the raw text. For a
         vision-language model, the processor's template, with its image placeholders."""
         if self.processor is not None and not isinstance(prompt, str):
-            messages, _ = split_images(prompt)
-            return self.processor.apply_chat_template(
-                messages, add_generation_prompt=True, tokenize=False
-            )
+            return self._vision_text(split_images(prompt)[0])
         if isinstance(prompt, str) or not getattr(self.tokenizer, "chat_template", None):
             return message_text(prompt)
         messages = [{"role": m["role"], "content": message_text([m])} for m in prompt]
         return self.tokenizer.apply_chat_template(
             messages, add_generation_prompt=True, tokenize=False
         )
+
+    def _vision_text(self, messages: list[dict]) -> str:
+        return self.processor.apply_chat_template(
+            messages, add_generation_prompt=True, tokenize=False
+        )
+
+    def _text_and_images(self, prompt: Prompt) -> tuple[str, list]:
+        """The prompt's text and its decoded images (its image parts read once)."""
+        if self.processor is None or isinstance(prompt, str):
+            return self.prompt_text(prompt), []
+        messages, pngs = split_images(prompt)
+        return self._vision_text(messages), [decode_png(png) for png in pngs]
 
     def _encode(self, text: str, images: list) -> dict:
         if self.processor is None:
@@ -253,10 +262,7 @@ class HFBackend:
                     "error_detail": "text model given image inputs; use --modalities text",
                 }
                 continue
-            text = self.prompt_text(prompt)
-            images = (
-                [] if isinstance(prompt, str) else list(map(decode_png, split_images(prompt)[1]))
-            )
+            text, images = self._text_and_images(prompt)
             ids = list(self._encode(text, images)["input_ids"][0])
             if self.limit is not None and len(ids) + self.max_tokens > self.limit:
                 detail = (
@@ -267,7 +273,7 @@ class HFBackend:
                 continue
             encoded.append((i, ids, text, images))
         # similar lengths share a batch; prompts with images and without are batched apart
-        encoded.sort(key=lambda item: (bool(item[3]), -len(item[1])))
+        encoded.sort(key=lambda item: -len(item[1]))
         groups = [[e for e in encoded if bool(e[3]) == flag] for flag in (False, True)]
         for group in groups:
             for start in range(0, len(group), self.batch_size):
