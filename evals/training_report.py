@@ -1,7 +1,8 @@
 """The training-run part of the report: held-out accuracy per domain against the training step
 for GRPO and the compute-matched SFT control (95% bands), mean reward against the step, the
-verdicts (does GRPO's last checkpoint beat the warm start and the control, by non-overlapping
-intervals), and sample completions at the first and last checkpoint."""
+verdicts (does GRPO's last checkpoint beat the warm start, the control and the no-tracking
+answer, by a paired test on the same examples), and sample completions at the first and last
+checkpoint."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import json
 import re
 from pathlib import Path
 
-from evals.report import KEY, collect, fmt_ci
+from evals.paired import cell, compare_baseline, compare_evals, rows_file
+from evals.report import collect, fmt_ci
 from evals.rundir import CONTROL_DIR
 
 _STEP = re.compile(r"checkpoint-(\d+)")
@@ -126,48 +128,58 @@ def plot_rewards(out: Path, path: Path) -> bool:
     return True
 
 
-def verdict(a: dict | None, b: dict | None) -> str:
-    """'better' / 'worse' when the 95% intervals do not overlap, else 'overlap'."""
-    if not a or not b or a.get("accuracy") is None or b.get("accuracy") is None:
-        return "n/a"
-    _, a_low, a_high = _bounds(a)
-    _, b_low, b_high = _bounds(b)
-    if a_low > b_high:
-        return "better"
-    if a_high < b_low:
-        return "worse"
-    return "overlap"
+def eval_folders(folder: Path) -> list[tuple[int, Path]]:
+    """(step, eval folder): the warm start (or base) at step 0, then every checkpoint; the
+    folders `curve` reads its summaries from."""
+    evals = folder / "evals"
+    if not evals.is_dir():
+        return []
+    start = next((evals / n for n in ("warm-start", "base") if (evals / n).is_dir()), None)
+    points = [(0, start)] if start is not None else []
+    steps = {int(m[1]): p for p in evals.iterdir() if (m := _STEP.fullmatch(p.name))}
+    return points + sorted(steps.items())
 
 
 def verdict_lines(out: Path, keys: list[str]) -> list[str]:
+    """GRPO's last checkpoint against the warm start, the control's last checkpoint and the
+    no-tracking answer, by the paired test on the same held-out examples."""
     grpo, control = curve(out), curve(out / CONTROL_DIR)
-    if len(grpo) < 2:
+    folders, control_folders = eval_folders(out), eval_folders(out / CONTROL_DIR)
+    if len(grpo) < 2 or len(folders) < 2:
         return []
     start, last = grpo[0][1], grpo[-1][1]
-    control_last = control[-1][1] if len(control) > 1 else None
+    start_dir, last_dir = folders[0][1], folders[-1][1]
+    # the control's folder holds checkpoints only: its step 0 is the run's warm start
+    control_last = control[-1][1] if control else None
+    control_dir = control_folders[-1][1] if control_folders else None
     lines = [
         "## Did GRPO help?",
         "",
-        f"GRPO's last checkpoint (step {grpo[-1][0]}) against the warm start and against the "
+        f"GRPO's last checkpoint (step {grpo[-1][0]}) against the warm start, against the "
         "compute-matched SFT control's last checkpoint"
         + (f" (step {control[-1][0]})" if control_last else " (not run: `--control sft`)")
-        + ". A verdict is `better` or `worse` only when the 95% intervals do not overlap.",
+        + " and against the no-tracking answer, on the same held-out examples. Each comparison "
+        "is paired: the mean per-example difference (GRPO minus the other) with its 95% paired "
+        "bootstrap interval and the exact test's p-value (McNemar for right/wrong scores, the "
+        "sign test for partial scores such as chess squares); `better` or `worse` only at "
+        "p < 0.05, else `same`. The accuracies keep their unpaired 95% intervals.",
         "",
-        "| task | warm start | GRPO | vs warm start | SFT control | vs control | "
-        "no-tracking baseline | vs baseline |",
+        "| task | warm start | GRPO | GRPO vs warm start | SFT control | GRPO vs control | "
+        "no tracking | GRPO vs no tracking |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for key in keys:
         c = control_last.get(key) if control_last else None
+        copy = (last.get(key) or {}).get("baseline")  # e.g. chess: copy the start board
         cells = [
             fmt_ci(start[key]) if key in start else "",
             fmt_ci(last[key]) if key in last else "",
-            verdict(last.get(key), start.get(key)),
+            cell(compare_evals(last_dir, start_dir, key)),
             fmt_ci(c) if c else "",
-            verdict(last.get(key), c) if c else "n/a",
+            cell(compare_evals(last_dir, control_dir, key)) if c else "n/a",
+            fmt_ci(copy) if copy else "",
+            cell(compare_baseline(last_dir, key)) if copy else "n/a",
         ]
-        copy = (last.get(key) or {}).get("baseline")  # e.g. chess: copy the start board
-        cells += [fmt_ci(copy), verdict(last.get(key), copy)] if copy else ["", "n/a"]
         lines.append(f"| {key} | " + " | ".join(cells) + " |")
     return [*lines, "", *_compute_lines(out), ""]
 
@@ -207,12 +219,6 @@ def _compute_lines(out: Path) -> list[str]:
     return [" ".join(lines)] if lines else []
 
 
-def _file_for(key: str) -> str:
-    m = KEY.match(key)
-    domain, modality = m["task"].split("/")
-    return f"{domain}-{modality}" + (f"@{m['n']}" if m["n"] else "") + ".jsonl"
-
-
 def sample_lines(out: Path, keys: list[str], per_key: int = 1, chars: int = 600) -> list[str]:
     """The first held-out completion of each task at the first and the last checkpoint."""
     names = [label for label, _ in collect([out]) if _STEP.fullmatch(label)]
@@ -222,7 +228,7 @@ def sample_lines(out: Path, keys: list[str], per_key: int = 1, chars: int = 600)
     for name in dict.fromkeys([names[0], names[-1]]):
         lines += [f"### {name}", ""]
         for key in keys:
-            path = out / "evals" / name / _file_for(key)
+            path = out / "evals" / name / rows_file(key)
             if not path.exists():
                 continue
             rows = [json.loads(line) for line in path.read_text().splitlines()[:per_key] if line]
@@ -238,3 +244,4 @@ def sample_lines(out: Path, keys: list[str], per_key: int = 1, chars: int = 600)
                     "",
                 ]
     return lines
+

@@ -66,13 +66,9 @@ def test_several_benchmark_runs_side_by_side(tmp_path):
     assert not (tmp_path / "out" / "accuracy_vs_actions.png").exists()  # one action count
 
 
-def test_verdicts_need_non_overlapping_intervals_and_curves_include_the_control(tmp_path):
-    from evals.training_report import curve, verdict, verdict_lines
+def test_curves_include_the_control(tmp_path):
+    from evals.training_report import curve, verdict_lines
 
-    assert verdict(_summary(0.9, 0.85, 0.95), _summary(0.5, 0.4, 0.6)) == "better"
-    assert verdict(_summary(0.5, 0.4, 0.6), _summary(0.9, 0.85, 0.95)) == "worse"
-    assert verdict(_summary(0.7, 0.6, 0.8), _summary(0.6, 0.5, 0.7)) == "overlap"
-    assert verdict(None, _summary(0.6, 0.5, 0.7)) == "n/a"
     run = tmp_path / "run"
     points = {
         "evals/warm-start": 0.5,
@@ -88,7 +84,8 @@ def test_verdicts_need_non_overlapping_intervals_and_curves_include_the_control(
     assert [s for s, _ in curve(run)] == [0, 10, 20]
     assert [s for s, _ in curve(run / "sft-control")] == [10, 20]
     (row,) = [line for line in verdict_lines(run, ["shell/text"]) if line.startswith("| shell")]
-    assert row.split(" | ")[3:6] == ["better", "0.600 [0.550, 0.650]", "better"]
+    # no response rows: the accuracies are shown, the paired comparisons are n/a
+    assert row.split(" | ")[3:6] == ["n/a", "0.600 [0.550, 0.650]", "n/a"]
     report = write_report([str(run)]).read_text()
     assert "![Accuracy against the training step](curves.png)" in report
     assert (run / "curves.png").exists()

@@ -130,6 +130,8 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     assert "`sft-control:final`" in report
     verdicts = report.split("## Did GRPO help?")[1].split("##")[0]
     assert "(step 4)" in verdicts and verdicts.count("| shell/text@3 |") == 1
+    (row,) = [line for line in verdicts.splitlines() if line.startswith("| shell/text@3 |")]
+    assert row.count("p=") == 3 and "(n=20)" in row  # paired: warm start, control, no tracking
     assert _train(out, "--control", "sft").returncode == 2  # a second control needs --resume
 
 
