@@ -258,6 +258,17 @@ def _training_lines(run_dir: Path, runs: list[tuple[str, dict]], out_dir: Path) 
             "",
         ]
     lines += tr.verdict_lines(run_dir, keys)
+    compute = tr.compute_table([run_dir])
+    if compute:
+        lines += [
+            "## Held-out accuracy per training CPU-minute",
+            "",
+            "Training seconds spent before each eval (evals and warm-start checks left out; CPU "
+            "seconds count every thread, `compute.json`).",
+            "",
+            *compute,
+            "",
+        ]
     if tr.plot_rewards(run_dir, out_dir / "rewards.png"):
         lines += ["![Mean reward against the step](rewards.png)", ""]
     return lines + tr.sample_lines(run_dir, keys)

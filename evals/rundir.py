@@ -21,6 +21,18 @@ PACKAGES = ("common", "data_gen", "rewards", "evals")
 # A training run folder holds evals/<name>/ (base, warm-start, checkpoint-N, final) and, once
 # the compute-matched control has run, CONTROL_DIR/evals/<name>/ in the same layout.
 CONTROL_DIR = "sft-control"
+# The training seconds a run folder (or its control) had spent at each eval and check
+# (written by `train.compute`).
+COMPUTE_FILE = "compute.json"
+
+
+def compute_points(folder: str | Path) -> list[dict]:
+    """The compute points of a run folder; empty when it has none or the file is unreadable."""
+    try:
+        points = json.loads((Path(folder) / COMPUTE_FILE).read_text()).get("points", [])
+    except (OSError, ValueError, AttributeError):
+        return []
+    return points if isinstance(points, list) else []
 
 
 def code_sha256() -> str:

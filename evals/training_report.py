@@ -12,7 +12,7 @@ from pathlib import Path
 
 from evals.paired import cell, compare_baseline, compare_evals, rows_file
 from evals.report import collect, fmt_ci
-from evals.rundir import CONTROL_DIR
+from evals.rundir import CONTROL_DIR, compute_points
 
 _STEP = re.compile(r"checkpoint-(\d+)")
 
@@ -207,6 +207,12 @@ def _compute_lines(out: Path) -> list[str]:
             f"Compute: GRPO sampled {sampled[0]:,} completions "
             f"({sampled[1]:,} completion tokens) per process."
         )
+    zero = [h["frac_reward_zero_std"] for h in _log_history(out) if "frac_reward_zero_std" in h]
+    if zero:
+        lines.append(
+            f"{sum(zero) / len(zero):.0%} of GRPO's groups had one reward for every completion "
+            "(TRL's `frac_reward_zero_std`, mean over steps): no advantage, no gradient."
+        )
     budget = out / CONTROL_DIR / "budget.json"
     if budget.exists():
         b = json.loads(budget.read_text())
@@ -245,3 +251,62 @@ def sample_lines(out: Path, keys: list[str], per_key: int = 1, chars: int = 600)
                 ]
     return lines
 
+
+def _compute_evals(run: Path) -> list[tuple[str, dict, dict]]:
+    """(label, compute point, summaries) of every eval of a run (and its control) that has a
+    compute point."""
+    out = []
+    for folder, label in ((run, run.name), (run / CONTROL_DIR, f"{run.name}:control")):
+        for point in compute_points(folder):
+            path = folder / "evals" / str(point.get("eval")) / "summary.json"
+            if point.get("eval") and path.exists():
+                out.append((label, point, dict(collect([path.parent]))[path.parent.name]))
+    return out
+
+
+def _score_cell(summary: dict | None) -> str:
+    if not summary:
+        return ""
+    if "macro_f1" in summary:
+        return f"F1 {summary['macro_f1']:.3f}, unparsed {summary.get('unparsed', 0):.1%}"
+    return fmt_ci(summary)
+
+
+def compute_table(runs: list[Path], budget: float | None = None) -> list[str]:
+    """Held-out scores of every eval against the training CPU- and wall-minutes spent before
+    it (`compute.json`), the warm start's check curve, and with `budget` (CPU-minutes) each
+    run's last eval within it; empty when no run has compute points."""
+    points = [p for run in map(Path, runs) for p in _compute_evals(run)]
+    if not points:
+        return []
+    keys = sorted({k for _, _, s in points for k in s}, key=lambda k: (k.startswith("cat"), k))
+    lines = [
+        "| run | eval | CPU-min | wall-min | " + " | ".join(keys) + " |",
+        "|---" * (4 + len(keys)) + "|",
+    ]
+    for label, point, summaries in points:
+        cells = " | ".join(_score_cell(summaries.get(k)) for k in keys)
+        lines.append(
+            f"| {label} | {point['eval']} | {point['cpu_s'] / 60:.1f} | "
+            f"{point['wall_s'] / 60:.1f} | {cells} |"
+        )
+    checks = [(Path(r).name, p) for r in runs for p in compute_points(r) if "check_accuracy" in p]
+    if checks:
+        lines += ["", "Warm-start checks (greedy accuracy on fixed training tasks):", ""]
+        lines += ["| run | step | CPU-min | check accuracy |", "|---|---|---|---|"]
+        for name, p in checks:
+            each = ", ".join(f"{d} {a:.2f}" for d, a in p["check_accuracy"].items())
+            lines.append(f"| {name} | {p['step']} | {p['cpu_s'] / 60:.1f} | {each} |")
+    if budget is not None:
+        lines += ["", f"At {budget:g} CPU-minutes (each run's last eval within them):", ""]
+        lines += ["| run | eval | CPU-min | " + " | ".join(keys) + " |"]
+        lines += ["|---" * (3 + len(keys)) + "|"]
+        for label in dict.fromkeys(lab for lab, _, _ in points):
+            within = [(p, s) for lab, p, s in points if lab == label and p["cpu_s"] <= budget * 60]
+            if within:
+                p, s = within[-1]
+                cells = " | ".join(_score_cell(s.get(k)) for k in keys)
+                lines.append(f"| {label} | {p['eval']} | {p['cpu_s'] / 60:.1f} | {cells} |")
+            else:
+                lines.append(f"| {label} | none within the budget | |" + " |" * len(keys))
+    return lines

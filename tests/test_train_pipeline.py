@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -95,6 +96,19 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     card = (out / "README.md").read_text()
     assert "Base model: `embedded`" in card and "(report.md)" in card and "None" not in card
     assert (out / "final" / "adapter_model.safetensors").exists()
+    # training seconds at every eval, cumulative (evals left out), and their table
+    points = json.loads((out / "compute.json").read_text())["points"]
+    evals = [p for p in points if p["eval"]]
+    assert [p["eval"] for p in evals] == [
+        "base",
+        "warm-start",
+        "checkpoint-2",
+        "checkpoint-4",
+        "final",
+    ]
+    assert evals[0]["cpu_s"] == 0 and evals[1]["cpu_s"] > 0
+    assert all(a["cpu_s"] <= b["cpu_s"] for a, b in itertools.pairwise(evals))
+    assert "## Held-out accuracy per training CPU-minute" in report
     # held-out: no training prompt is a test example
     test_ids = {
         json.loads(x)["fingerprint"]
@@ -132,6 +146,10 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     assert "(step 4)" in verdicts and verdicts.count("| shell/text@3 |") == 1
     (row,) = [line for line in verdicts.splitlines() if line.startswith("| shell/text@3 |")]
     assert row.count("p=") == 3 and "(n=20)" in row  # paired: warm start, control, no tracking
+    control_points = json.loads((folder / "compute.json").read_text())["points"]
+    warm_cpu = next(p["cpu_s"] for p in points if p["eval"] == "warm-start")
+    assert [p["eval"] for p in control_points] == ["checkpoint-2", "checkpoint-4", "final"]
+    assert control_points[0]["cpu_s"] > warm_cpu  # the control starts from the warm start
     assert _train(out, "--control", "sft").returncode == 2  # a second control needs --resume
 
 

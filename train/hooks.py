@@ -14,7 +14,8 @@ from transformers import TrainerCallback
 from evals import catbench_run, metbench_run
 from evals.backends import HFBackend
 from evals.report import write_report
-from evals.rundir import RunDir
+from evals.rundir import CONTROL_DIR, RunDir
+from train.compute import CLOCK, ledger
 from train.config import TrainConfig
 
 COMPLETE = ".complete"
@@ -28,7 +29,22 @@ def evaluate(
     adapter: str | None = None,
     device: str = "auto",
 ) -> dict:
-    """Evaluate one model (base, warm start, checkpoint or final adapter) into evals/<name>."""
+    """Evaluate one model (base, warm start, checkpoint or final adapter) into evals/<name>;
+    the training seconds spent so far are recorded beside it (`train.compute`), and the
+    eval's own are not counted."""
+    with CLOCK.paused():
+        summary = _evaluate(cfg, out_dir, name, model, adapter, device)
+    if name in ("base", "warm-start", "final"):
+        stage = name
+    else:
+        stage = "control" if out_dir.name == CONTROL_DIR else "grpo"
+    ledger(out_dir).record(stage, name)
+    return summary
+
+
+def _evaluate(
+    cfg: TrainConfig, out_dir: Path, name: str, model: str, adapter: str | None, device: str
+) -> dict:
     e = cfg.eval
     folder = out_dir / "evals" / name
     resume = (folder / "config.json").exists()
@@ -121,7 +137,7 @@ class EvalHook(TrainerCallback):
         if not state.is_world_process_zero:
             return
         name = f"checkpoint-{state.global_step}"
-        with preserved_rng():
+        with preserved_rng(), CLOCK.paused():
             summary = evaluate(
                 self.cfg,
                 self.out_dir,

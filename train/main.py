@@ -156,6 +156,7 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
 
     from evals.metbench_run import held_out_fingerprints
     from train import stages
+    from train.compute import ledger
     from train.data import TaskPool
     from train.hooks import evaluate
 
@@ -185,6 +186,7 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
         evaluate(cfg, out, "base", base, device=device)
     state.wait_for_everyone()
 
+    ledger(out)  # training seconds count from here (evals and checks are left out)
     policy = base
     if cfg.warm_start.enabled:
         policy = stages.warm_start(cfg, base, pool, out, resume)
@@ -201,6 +203,7 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
         if state.is_main_process:
             folder.mkdir(exist_ok=True)
             (folder / "config.json").write_text(json.dumps({"control": control}))
+        ledger(folder)  # the control's seconds, from the run's warm-start point
         last_step = stages.sft_control(cfg, policy, pool, out, resume, device)
     else:
         last_step = stages.grpo(cfg, policy, pool, out, resume, device, _checkpoints)

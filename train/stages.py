@@ -18,6 +18,7 @@ from evals.models import processing_class
 from evals.rundir import CONTROL_DIR
 from evals.training_report import sampled_completions
 from rewards.functions import build_rewards, completion_text, rows_from_columns
+from train.compute import CLOCK, ledger
 from train.config import TrainConfig
 from train.curriculum import Curriculum, CurriculumCallback
 from train.data import TaskPool, image_columns, sft_rows, stream
@@ -58,9 +59,10 @@ class AccuracyStop(TrainerCallback):
 
     Every process scores the same tasks with the same weights, so all stop at the same step."""
 
-    def __init__(self, cfg: TrainConfig, pool: TaskPool) -> None:
+    def __init__(self, cfg: TrainConfig, pool: TaskPool, out: Path) -> None:
         import random
 
+        self.out = out
         w = cfg.warm_start
         self.every, self.threshold = w.check_every, w.stop_accuracy
         counts = ActionCounts.parse(w.check_actions)
@@ -76,6 +78,24 @@ class AccuracyStop(TrainerCallback):
     def on_step_end(self, args, state, control, model=None, processing_class=None, **kwargs):
         if state.global_step % self.every:
             return
+        with CLOCK.paused():
+            accuracy, right = self._check(model, processing_class)
+        self.history.append((state.global_step, accuracy))
+        if state.is_world_process_zero:
+            each = {d: round(sum(v) / len(v), 4) for d, v in sorted(right.items())}
+            point = ledger(self.out).record(
+                "warm-start", step=state.global_step, check_accuracy=each
+            )
+            print(
+                f"warm start: step {state.global_step}, training-task accuracy {accuracy:.3f} "
+                f"({', '.join(f'{d} {a:.2f}' for d, a in each.items())}); "
+                f"{point['cpu_s'] / 60:.1f} CPU-min, {point['wall_s'] / 60:.1f} min training",
+                flush=True,
+            )
+        if accuracy >= self.threshold:
+            control.should_training_stop = True
+
+    def _check(self, model, processing_class) -> tuple[float, dict[str, list[bool]]]:
         from evals.backends import HFBackend
 
         was_training = model.training
@@ -92,17 +112,7 @@ class AccuracyStop(TrainerCallback):
             answer = scorer_for(row).parse(out.get("response", ""), row)
             ok = answer is not None and bool(scorer_for(row).correct(answer, row))
             right.setdefault(task["domain"], []).append(ok)
-        accuracy = sum(map(sum, right.values())) / len(self.tasks)
-        self.history.append((state.global_step, accuracy))
-        if state.is_world_process_zero:
-            each = ", ".join(f"{d} {sum(v) / len(v):.2f}" for d, v in sorted(right.items()))
-            print(
-                f"warm start: step {state.global_step}, training-task accuracy {accuracy:.3f} "
-                f"({each})",
-                flush=True,
-            )
-        if accuracy >= self.threshold:
-            control.should_training_stop = True
+        return sum(map(sum, right.values())) / len(self.tasks), right
 
 
 def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: bool) -> str:
@@ -131,7 +141,7 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
         **options,
     )
     tokenizer = processing_class(base)
-    callbacks = [AccuracyStop(cfg, pool)] if w.stop_accuracy is not None else []
+    callbacks = [AccuracyStop(cfg, pool, out)] if w.stop_accuracy is not None else []
     trainer = SFTTrainer(
         model=base,
         args=args,

@@ -1,0 +1,82 @@
+"""Held-out accuracy per CPU-minute: run one recipe (a config with dotted overrides), or read
+finished runs, and print each eval's held-out accuracy per task against the training seconds
+it had cost (`DIR/compute.json`: evals and warm-start checks left out), the warm start's
+check curve, and every run's accuracy at a fixed CPU budget side by side.
+
+Run recipes one at a time (two jobs on 2 cores distort each other's seconds):
+  python benchmarks/learning_per_cpu.py --config configs/shell-only.yaml --out runs/levers/a \
+      --set warm_start.first_steps=200 --set model.embedded.layers=4
+  python benchmarks/learning_per_cpu.py --runs runs/levers/a runs/levers/b --budget 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from common.errors import ConfigError, DataError  # noqa: E402
+from evals.training_report import compute_table  # noqa: E402
+
+
+def apply_overrides(data: dict, assignments: list[str]) -> dict:
+    """`section.key=value` (value read as YAML) into a loaded config mapping."""
+    for item in assignments:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set {item!r}: expected section.key=value")
+        *parents, leaf = key.split(".")
+        node = data
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {item!r}: {part} is not a section")
+        node[leaf] = yaml.safe_load(value)
+    return data
+
+
+def train(config: str, out: str, assignments: list[str], seed: int | None) -> None:
+    from train.config import load_config
+    from train.main import override, run
+
+    data = apply_overrides(yaml.safe_load(Path(config).read_text()) or {}, assignments)
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as tmp:
+        yaml.safe_dump(data, tmp)
+    cfg = override(load_config(tmp.name), out, None, seed)
+    Path(tmp.name).unlink()
+    run(cfg)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", help="train this config first (into --out)")
+    parser.add_argument("--out", help="the run folder of --config")
+    parser.add_argument("--set", action="append", default=[], help="section.key=value")
+    parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("--runs", nargs="*", default=[], help="finished run folders to print")
+    parser.add_argument("--budget", type=float, default=None, help="CPU-minutes to compare at")
+    args = parser.parse_args(argv)
+    try:
+        runs = [Path(r) for r in args.runs]
+        if args.config:
+            if not args.out:
+                raise ConfigError("--config needs --out")
+            train(args.config, args.out, args.set, args.seed)
+            runs.append(Path(args.out))
+        if not runs:
+            raise ConfigError("nothing to do: give --config and --out, or --runs")
+        print("\n".join(compute_table(runs, args.budget)))
+    except (ConfigError, DataError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""Training compute: the CPU and wall seconds a run spent training, evals and the warm
+start's accuracy checks left out, recorded at every eval and check in `DIR/compute.json`, so
+recipes are compared by held-out accuracy per CPU-minute (`benchmarks/learning_per_cpu.py`).
+
+CPU seconds are the process's own (`time.process_time`, every thread: on 2 busy cores about
+twice the wall seconds). A resumed run adds its seconds to the last point the killed run
+recorded; the control (`DIR/sft-control/`) starts from the run's warm-start point.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from common.files import write_json
+from evals.rundir import COMPUTE_FILE, CONTROL_DIR, compute_points
+
+
+class Clock:
+    """This process's CPU and wall seconds, less those spent inside `paused()` blocks."""
+
+    def __init__(self) -> None:
+        self.cpu0, self.wall0 = time.process_time(), time.perf_counter()
+        self.paused_cpu = self.paused_wall = 0.0
+        self.depth = 0
+
+    @contextmanager
+    def paused(self) -> Iterator[None]:
+        self.depth += 1
+        cpu, wall = time.process_time(), time.perf_counter()
+        try:
+            yield
+        finally:
+            self.depth -= 1
+            if self.depth == 0:
+                self.paused_cpu += time.process_time() - cpu
+                self.paused_wall += time.perf_counter() - wall
+
+    def read(self) -> tuple[float, float]:
+        cpu = time.process_time() - self.cpu0 - self.paused_cpu
+        wall = time.perf_counter() - self.wall0 - self.paused_wall
+        return cpu, wall
+
+
+CLOCK = Clock()  # one per process: the job runs one run per process
+
+
+class Ledger:
+    """The compute points of one folder (a run, or its control)."""
+
+    def __init__(self, folder: Path, start_from: Path | None = None, label: str = "") -> None:
+        self.path = Path(folder) / COMPUTE_FILE
+        self.points = compute_points(folder)
+        if self.points:  # a resumed run continues from what the killed one recorded
+            last = self.points[-1]
+            self.offset = (last["cpu_s"], last["wall_s"])
+        else:  # the control continues from the run's warm-start point
+            start = [p for p in compute_points(start_from or folder) if p["eval"] == label]
+            self.offset = (start[-1]["cpu_s"], start[-1]["wall_s"]) if start else (0.0, 0.0)
+        self.clock0 = CLOCK.read()
+
+    def record(self, stage: str, eval_name: str | None = None, **extra) -> dict:
+        """A point: cumulative training seconds of the folder's run so far."""
+        cpu, wall = CLOCK.read()
+        point = {
+            "stage": stage,
+            "eval": eval_name,
+            "cpu_s": round(self.offset[0] + cpu - self.clock0[0], 2),
+            "wall_s": round(self.offset[1] + wall - self.clock0[1], 2),
+            **extra,
+        }
+        self.points.append(point)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        write_json(self.path, {"points": self.points})
+        return point
+
+
+_LEDGERS: dict[Path, Ledger] = {}
+
+
+def ledger(folder: Path) -> Ledger:
+    """The ledger of a run folder, or of its control (which starts from the run's warm
+    start), one per process."""
+    folder = Path(folder)
+    if folder not in _LEDGERS:
+        control = folder.name == CONTROL_DIR
+        _LEDGERS[folder] = Ledger(folder, folder.parent if control else None, "warm-start")
+    return _LEDGERS[folder]
