@@ -37,3 +37,23 @@ def test_pool_mixes_minecraft_with_shell_and_rewards_score_both():
             assert "Choice" not in row["prompt"] and task["action"] in row["prompt"]
             assert all(c in row["prompt"] for c in task["candidate_states"])
     assert len(held) == 40
+
+
+def test_one_domain_batches_give_each_generation_batch_one_domain():
+    from train.data import stream
+
+    cfg = DataSection(
+        tasks=[TaskSource(domain="shell", weight=2.0), TaskSource(domain="boxes")], records=200
+    )
+    pool = TaskPool(cfg, 4, set())
+    counts = ActionCounts.parse("1..4")
+
+    def domains(one_domain: bool) -> list[list[str]]:
+        rows = stream(pool, lambda: counts, 0, block=8, one_domain=one_domain)
+        names = [next(rows)["domain"] for _ in range(8 * 12)]
+        return [names[i : i + 8] for i in range(0, len(names), 8)]
+
+    grouped = domains(True)
+    assert all(len(set(block)) == 1 for block in grouped)
+    assert {block[0] for block in grouped} == {"shell", "boxes"}
+    assert any(len(set(block)) > 1 for block in domains(False))  # the default mixes

@@ -240,6 +240,9 @@ class WarmStartSection:
 class GRPOSection:
     steps: int = 100
     actions: Any = "1..10"  # N pool when the curriculum is off
+    # each generation batch holds one domain's prompts (drawn by weight): without vLLM, TRL
+    # decodes a batch until its longest completion ends, so mixed batches wait for chess
+    one_domain_batches: bool = False
     trl: dict[str, Any] = pass_through("trl.GRPOConfig")  # noqa: RUF009
 
     def validate(self) -> None:

@@ -45,10 +45,18 @@ class TaskPool:
             self.cache[key] = next(spec.generate(config, "train", self.cfg.seed, 1, idx))
         return self.cache[key]
 
-    def task(self, rng: random.Random, counts: ActionCounts, modality: str | None = None) -> dict:
+    def task(
+        self,
+        rng: random.Random,
+        counts: ActionCounts,
+        modality: str | None = None,
+        source_index: int | None = None,
+    ) -> dict:
         """A training task; inputs held out for test are skipped (another record is drawn).
-        Its modality is `modality`, else one of `data.modalities` drawn with `rng`."""
-        source_index = rng.choices(range(len(self.sources)), weights=self.weights)[0]
+        Its domain is `data.tasks[source_index]`, else one drawn by weight with `rng`; its
+        modality is `modality`, else one of `data.modalities` drawn with `rng`."""
+        if source_index is None:
+            source_index = self.draw_source(rng)
         spec = self.sources[source_index][0]
         for _ in range(1000):
             record = self.record(source_index, rng.randrange(self.cfg.records))
@@ -58,6 +66,10 @@ class TaskPool:
                     modality = self.draw_modality(rng)
                 return dict(spec.cut(record, n), modality=modality)
         raise RuntimeError("every drawn training task is held out for test")
+
+    def draw_source(self, rng: random.Random) -> int:
+        """The index of a `data.tasks` entry, drawn by weight."""
+        return rng.choices(range(len(self.sources)), weights=self.weights)[0]
 
     def draw_modality(self, rng: random.Random) -> str:
         modalities = self.cfg.modalities
@@ -120,16 +132,27 @@ def image_columns(dataset, cfg: DataSection):
 
 
 def stream(
-    pool: TaskPool, counts: Callable[[], ActionCounts], seed: int, block: int = 1
+    pool: TaskPool,
+    counts: Callable[[], ActionCounts],
+    seed: int,
+    block: int = 1,
+    one_domain: bool = False,
 ) -> Iterator[dict]:
     """Endless GRPO rows; N comes from `counts()` at the time each row is drawn. With several
     modalities, each run of `block` rows (the prompts of one generation batch) shares one:
-    TRL's GRPOTrainer cannot process a batch that mixes prompts with and without images."""
+    TRL's GRPOTrainer cannot process a batch that mixes prompts with and without images.
+    With `one_domain`, each block also shares one domain (drawn by weight), so a batch of
+    short answers does not decode as long as another domain's traces."""
     i = 0
     while True:
         rng = random.Random(f"grpo/{seed}/{i}")
         modality = pool.draw_modality(random.Random(f"grpo-modality/{seed}/{i // block}"))
-        yield pool.grpo_row(pool.task(rng, counts(), modality))
+        source = (
+            pool.draw_source(random.Random(f"grpo-domain/{seed}/{i // block}"))
+            if one_domain
+            else None
+        )
+        yield pool.grpo_row(pool.task(rng, counts(), modality, source))
         i += 1
 
 

@@ -294,7 +294,13 @@ def build_grpo_trainer(
     block = options["per_device_train_batch_size"] * steps * world // options["num_generations"]
     dataset = IterableDataset.from_generator(
         stream,
-        gen_kwargs={"pool": pool, "counts": Counts(), "seed": options["seed"], "block": block},
+        gen_kwargs={
+            "pool": pool,
+            "counts": Counts(),
+            "seed": options["seed"],
+            "block": block,
+            "one_domain": g.one_domain_batches,
+        },
     )
     funcs, weights = build_rewards(cfg.rewards, scorer_for)
     args = GRPOConfig(
