@@ -79,7 +79,7 @@ fragments = st.sampled_from(
         '{"binary_answer": "',
         '"',
         "BOARD_AFTER_MOVE_1:",
-        "1. 1 1 swap 2 > 2",
+        "1. 1 swap 2: 1 > 2",
         "\u212a",
         "~",
         "/",
@@ -106,7 +106,7 @@ def test_rewards_on_empty_huge_and_nested_inputs():
         ("FINAL ANSWER: " + E4 + " ") * 12_000,
         "x" * 1_000_000,
         "\u212a/" * 500_000,
-        "1. 1 1 swap 2 > 2\n" * 60_000,
+        "1. 1 swap 2: 1 > 2\n" * 60_000,
     ]:
         _check_all(text)  # a hang fails on pytest's timeout; speed: benchmarks/bench_rewards.py
 

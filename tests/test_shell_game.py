@@ -96,3 +96,23 @@ def test_parse_swap_rejects_malformed_actions():
     for bad in ["1 swap 1", "1 swap 4", "swap", "1 swop 2", "a swap b"]:
         with pytest.raises(ConfigError):
             parse_swap(bad, 3)
+
+
+def test_the_trace_names_each_swap_first_and_a_corrupted_step_scores_less():
+    from data_gen.domains.shell import DOMAIN
+
+    record = next(DOMAIN.generate(DOMAIN.config(actions=6), "train", 0, 1))
+    task = DOMAIN.cut(record, 6)
+    trace = DOMAIN.write_trace(task)
+    lines = trace.splitlines()
+    assert lines[0] == f"1. {task['actions'][0]}: {task['states'][0]} > {task['states'][1]}"
+    assert DOMAIN.scorer.trace(trace, task) == 1.0
+    a, _, b = task["actions"][2].partition(" swap ")
+    other = next(
+        f"{x} swap {y}" for x, y in ((1, 2), (1, 3), (2, 3)) if f"{x} swap {y}" != f"{a} swap {b}"
+    )
+    miscopied = trace.replace(lines[2], lines[2].replace(task["actions"][2], other))
+    assert DOMAIN.scorer.trace(miscopied, task) == pytest.approx(5 / 6)
+    state = lines[4].rsplit(" ", 1)
+    wrong_state = trace.replace(lines[4], f"{state[0]} {int(state[1]) % 3 + 1}")
+    assert DOMAIN.scorer.trace(wrong_state, task) == pytest.approx(5 / 6)

@@ -161,15 +161,17 @@ STYLES = ("zero-shot", "chain-of-thought")
 CAPTION = "The shells with the numbers highlighted green are being swapped."
 
 
-# Trace: one `k. p a swap b > q` line per swap: before swap k the ball is under shell p, after
-# it under q. Restating p puts everything a step needs within a few tokens.
-_STEP = re.compile(r"(\d{1,4})\. (\d) (\d) swap (\d) > (\d)")
+# Trace: one `k. a swap b: p > q` line per swap: swap k, then the ball's shell before it (p)
+# and after it (q). The action comes first, right after its number, as in the prompt's line
+# `k. a swap b`: copying it is the same lookup at the same offset in prompt and trace (an
+# induction pattern), and restating p puts everything the step needs within a few tokens.
+_STEP = re.compile(r"(\d{1,4})\. (\d) swap (\d): (\d) > (\d)")
 
 
 def write_trace(task: dict) -> str:
     actions, states = task["actions"], task["states"]
     lines = [
-        f"{k}. {states[k - 1]} {actions[k - 1]} > {states[k]}" for k in range(1, len(actions) + 1)
+        f"{k}. {actions[k - 1]}: {states[k - 1]} > {states[k]}" for k in range(1, len(actions) + 1)
     ]
     return "\n".join([*lines, f"FINAL ANSWER: {task['target']}"])
 
@@ -177,7 +179,7 @@ def write_trace(task: dict) -> str:
 def check_trace(text: str, row: dict) -> float | None:
     actions, states = row["actions"], row["states"]
     written = (
-        (int(m[1]), (int(m[2]), f"{m[3]} swap {m[4]}", int(m[5]))) for m in _STEP.finditer(text)
+        (int(m[1]), (int(m[4]), f"{m[2]} swap {m[3]}", int(m[5]))) for m in _STEP.finditer(text)
     )
     expected = [
         (int(states[k - 1]), actions[k - 1], int(states[k])) for k in range(1, len(actions) + 1)
