@@ -7,11 +7,14 @@ Run recipes one at a time (two jobs on 2 cores distort each other's seconds):
   python benchmarks/learning_per_cpu.py --config configs/shell-only.yaml --out runs/levers/a \
       --set warm_start.first_steps=200 --set model.embedded.layers=4
   python benchmarks/learning_per_cpu.py --runs runs/levers/a runs/levers/b --budget 20
+With a budget and several runs, each run's last eval within it is compared with the first
+run's by the paired test on the same held-out examples.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 from pathlib import Path
@@ -22,6 +25,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from common.errors import ConfigError, DataError  # noqa: E402
+from evals.paired import cell, compare_evals  # noqa: E402
+from evals.rundir import compute_points  # noqa: E402
 from evals.training_report import compute_table  # noqa: E402
 
 
@@ -53,6 +58,28 @@ def train(config: str, out: str, assignments: list[str], seed: int | None) -> No
     run(cfg)
 
 
+def last_eval_within(run: Path, budget: float) -> Path | None:
+    """The eval folder of the run's last eval within `budget` CPU-minutes."""
+    within = [p for p in compute_points(run) if p.get("eval") and p["cpu_s"] <= budget * 60]
+    return run / "evals" / within[-1]["eval"] if within else None
+
+
+def paired_lines(runs: list[Path], budget: float) -> list[str]:
+    """Each run's last eval within the budget against the first run's, paired per task."""
+    reference = last_eval_within(runs[0], budget)
+    if reference is None:
+        return []
+    keys = sorted(json.loads((reference / "summary.json").read_text()))
+    keys = [k for k in keys if not k.startswith("catbench/")]
+    lines = ["", f"Paired against {runs[0].name} at {budget:g} CPU-minutes:", ""]
+    lines += ["| run | " + " | ".join(keys) + " |", "|---" * (1 + len(keys)) + "|"]
+    for run in runs[1:]:
+        folder = last_eval_within(run, budget)
+        cells = [cell(compare_evals(folder, reference, k)) if folder else "n/a" for k in keys]
+        lines.append(f"| {run.name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", help="train this config first (into --out)")
@@ -71,7 +98,10 @@ def main(argv: list[str] | None = None) -> int:
             runs.append(Path(args.out))
         if not runs:
             raise ConfigError("nothing to do: give --config and --out, or --runs")
-        print("\n".join(compute_table(runs, args.budget)))
+        lines = compute_table(runs, args.budget)
+        if args.budget is not None and len(runs) > 1:
+            lines += paired_lines(runs, args.budget)
+        print("\n".join(lines))
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
