@@ -1,14 +1,15 @@
-# The main job on the embedded default model, sized for 2 CPU cores (README: `make quickstart`):
+# Every domain trained together on the embedded default model (2 CPU cores, about 15 minutes):
 #   accelerate launch --config_file configs/accelerate/cpu-1.yaml -m train \
-#       --config configs/quickstart.yaml
-# Every domain trained together: the shell game, chess, boxes, Minecraft next states and
-# step-order questions over simulated crafting plans (never a CaT-Bench recipe).
+#       --config configs/all-domains.yaml
+# The shell game, chess, boxes, Minecraft next states and step-order questions over simulated
+# crafting plans (never a CaT-Bench recipe). Within this budget only the answer formats are
+# learned (README, Training): the domains the main job teaches are in quickstart.yaml.
 # Stages: build the embedded model -> SFT warm start on oracle traces (1..10 actions), stopped
 # as soon as the model can sometimes solve 10 actions -> GRPO with LoRA on 10 actions. Base,
 # warm start and every checkpoint are judged on held-out test examples of every domain, with
 # a length sweep (5 and 20 actions) and a balanced CaT-Bench subset.
 # The compute-matched control: the same command with `--control sft` (into DIR/sft-control).
-output_dir: runs/quickstart
+output_dir: runs/all-domains
 model: {name: embedded}
 data:
   tasks:  # weights: the share of training tasks

@@ -1,4 +1,4 @@
-"""The quickstart's training tasks never include an example its eval hook scores, in any
+"""The all-domains config's training tasks never include an example its eval hook scores, in any
 domain and at any length of the sweep, and no CaT-Bench recipe is ever training data."""
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from train.config import load_config
 from train.data import TaskPool, sft_rows
 
 ROOT = Path(__file__).resolve().parent.parent
-QUICKSTART = ROOT / "configs" / "quickstart.yaml"
+ALL_DOMAINS = ROOT / "configs" / "all-domains.yaml"
 
 
 def _pool_and_plan():
-    cfg = load_config(QUICKSTART)
+    cfg = load_config(ALL_DOMAINS)
     selections = plan(cfg.eval.metbench_options())
     held = {e["fingerprint"] for s in selections for e in s.examples}
     # records long enough for the sweep lengths too, so that tasks of every scored length are drawn

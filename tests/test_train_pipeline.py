@@ -99,13 +99,8 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     # training seconds at every eval, cumulative (evals left out), and their table
     points = json.loads((out / "compute.json").read_text())["points"]
     evals = [p for p in points if p["eval"]]
-    assert [p["eval"] for p in evals] == [
-        "base",
-        "warm-start",
-        "checkpoint-2",
-        "checkpoint-4",
-        "final",
-    ]
+    # the final adapter is the last checkpoint: its eval is copied, not rerun
+    assert [p["eval"] for p in evals] == ["base", "warm-start", "checkpoint-2", "checkpoint-4"]
     assert evals[0]["cpu_s"] == 0 and evals[1]["cpu_s"] > 0
     assert all(a["cpu_s"] <= b["cpu_s"] for a, b in itertools.pairwise(evals))
     assert "## Held-out accuracy per training CPU-minute" in report
@@ -148,7 +143,7 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     assert row.count("p=") == 3 and "(n=20)" in row  # paired: warm start, control, no tracking
     control_points = json.loads((folder / "compute.json").read_text())["points"]
     warm_cpu = next(p["cpu_s"] for p in points if p["eval"] == "warm-start")
-    assert [p["eval"] for p in control_points] == ["checkpoint-2", "checkpoint-4", "final"]
+    assert [p["eval"] for p in control_points] == ["checkpoint-2", "checkpoint-4"]
     assert control_points[0]["cpu_s"] > warm_cpu  # the control starts from the warm start
     assert _train(out, "--control", "sft").returncode == 2  # a second control needs --resume
 

@@ -192,8 +192,9 @@ class WarmStartSection:
     check_actions: int = 10
     check_size: int = 64
     # The first `first_steps` steps train on tasks of `first_actions` only, and the rows come
-    # in order: with image actions, the model learns to read one image before it tracks ten
-    # (LLaVA's alignment stage, on the domain's own action images).
+    # in order: short tasks first. With image actions, the model learns to read one image
+    # before it tracks ten (LLaVA's alignment stage, on the domain's own action images); on
+    # text, short tasks cost less per step while the lookup of action k is being learned.
     first_steps: int = 0
     first_actions: Any = "1"
     trl: dict[str, Any] = pass_through("trl.SFTConfig")  # noqa: RUF009

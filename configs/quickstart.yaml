@@ -1,0 +1,53 @@
+# The main job on the embedded default model, sized for 2 CPU cores (README: `make quickstart`):
+#   accelerate launch --config_file configs/accelerate/cpu-1.yaml -m train \
+#       --config configs/quickstart.yaml
+# The domains the embedded model learns within the budget: today the shell game (the others
+# train together in all-domains.yaml). Stages: build the embedded model -> SFT warm start on
+# state traces, 300 steps on 1..3 actions, then 1..10, stopped once half of 128 fixed training
+# tasks at 10 actions are right -> GRPO with LoRA on 10 actions. Base, warm start and every
+# checkpoint are judged on held-out test examples at 10 actions, a length sweep (5 and 20)
+# and a balanced CaT-Bench subset. The compute-matched control: the same command with
+# `--control sft` (into DIR/sft-control).
+output_dir: runs/quickstart
+model: {name: embedded}
+data:
+  tasks: [{domain: shell}]
+  records: 20000
+warm_start:
+  steps: 1400
+  first_steps: 300
+  first_actions: "1..3"
+  per_device_train_batch_size: 32
+  learning_rate: 0.001
+  actions: "1..10"
+  stop_accuracy: 0.5
+  check_every: 25
+  check_size: 128
+  check_actions: 10
+grpo:
+  steps: 60
+  learning_rate: 0.0003
+  per_device_train_batch_size: 64
+  num_generations: 8
+  max_completion_length: 160  # a shell trace at 10 swaps is 146 tokens
+  temperature: 1.0
+  num_iterations: 2
+  save_steps: 20
+  actions: "10"
+lora: {r: 16, lora_alpha: 32, target_modules: all-linear}
+curriculum: {enabled: false}
+rewards:
+  - {name: correctness, weight: 1.0}
+  - {name: trace, weight: 1.0}
+  - {name: format, weight: 0.1}
+  - {name: official_score, weight: 0.0}
+eval:
+  domains: [shell]
+  actions: [10]
+  sweep: [5, 20]
+  limit: 500
+  sweep_limit: 100
+  max_tokens: 160
+  batch_size: 64
+  catbench: ../shared/catbench/catbench_test_real_2840.jsonl
+  catbench_subset: 200
