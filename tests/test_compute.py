@@ -27,6 +27,18 @@ def test_paused_seconds_are_not_counted():
     assert 0.25 < after - middle < 0.6
 
 
+def test_a_reading_inside_a_pause_stops_where_the_pause_began():
+    # the eval hook records a checkpoint's point inside its own paused block
+    with CLOCK.paused():
+        before = CLOCK.read()[0]
+        with CLOCK.paused():
+            _spin(0.3)
+        _spin(0.2)
+        assert CLOCK.read()[0] == before
+    _spin(0.2)
+    assert 0.15 < CLOCK.read()[0] - before < 0.5
+
+
 def test_a_resumed_run_and_the_control_continue_the_count(tmp_path):
     run = tmp_path / "run"
     first = Ledger(run)

@@ -19,29 +19,31 @@ from evals.rundir import COMPUTE_FILE, CONTROL_DIR, compute_points
 
 
 class Clock:
-    """This process's CPU and wall seconds, less those spent inside `paused()` blocks."""
+    """This process's CPU and wall seconds, less those spent inside `paused()` blocks; read
+    inside one, it gives the time at which the outermost pause began."""
 
     def __init__(self) -> None:
         self.cpu0, self.wall0 = time.process_time(), time.perf_counter()
         self.paused_cpu = self.paused_wall = 0.0
         self.depth = 0
+        self.pause_start = (0.0, 0.0)
 
     @contextmanager
     def paused(self) -> Iterator[None]:
+        if self.depth == 0:
+            self.pause_start = (time.process_time(), time.perf_counter())
         self.depth += 1
-        cpu, wall = time.process_time(), time.perf_counter()
         try:
             yield
         finally:
             self.depth -= 1
             if self.depth == 0:
-                self.paused_cpu += time.process_time() - cpu
-                self.paused_wall += time.perf_counter() - wall
+                self.paused_cpu += time.process_time() - self.pause_start[0]
+                self.paused_wall += time.perf_counter() - self.pause_start[1]
 
     def read(self) -> tuple[float, float]:
-        cpu = time.process_time() - self.cpu0 - self.paused_cpu
-        wall = time.perf_counter() - self.wall0 - self.paused_wall
-        return cpu, wall
+        cpu, wall = self.pause_start if self.depth else (time.process_time(), time.perf_counter())
+        return cpu - self.cpu0 - self.paused_cpu, wall - self.wall0 - self.paused_wall
 
 
 CLOCK = Clock()  # one per process: the job runs one run per process
