@@ -26,8 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from common.errors import ConfigError, DataError  # noqa: E402
 from evals.paired import cell, compare_evals  # noqa: E402
-from evals.rundir import compute_points  # noqa: E402
-from evals.training_report import compute_table  # noqa: E402
+from evals.training_report import compute_evals, compute_table, last_within  # noqa: E402
 
 
 def apply_overrides(data: dict, assignments: list[str]) -> dict:
@@ -60,8 +59,8 @@ def train(config: str, out: str, assignments: list[str], seed: int | None) -> No
 
 def last_eval_within(run: Path, budget: float) -> Path | None:
     """The eval folder of the run's last eval within `budget` CPU-minutes."""
-    within = [p for p in compute_points(run) if p.get("eval") and p["cpu_s"] <= budget * 60]
-    return run / "evals" / within[-1]["eval"] if within else None
+    found = last_within(compute_evals(run), run.name, budget)
+    return found[2] if found else None
 
 
 def paired_lines(runs: list[Path], budget: float) -> list[str]:

@@ -4,12 +4,11 @@ paired test of `rewards.stats.paired` on the examples both evals scored."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from common.errors import DataError
 from data_gen.domain import get_domain, scorer_for
 from evals.report import KEY
+from evals.rundir import RunDir
 from rewards.stats import Paired, paired
 
 
@@ -24,17 +23,11 @@ def example_scores(folder: Path, key: str, baseline: bool = False) -> dict[str, 
     """Per-example official score (successes / trials) by example id of one task of an eval
     folder; with `baseline`, the domain's no-tracking answer scored on the same rows. Rows
     that failed (an `error`) are left out, as the summary leaves them out."""
-    path = Path(folder) / rows_file(key)
-    if not path.exists():
+    name = rows_file(key)
+    if not (Path(folder) / name).exists():
         return {}
     scores = {}
-    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-        except ValueError:
-            raise DataError(f"{path}:{number}: not valid JSON") from None
+    for row in RunDir(folder).read_rows(name):
         if row.get("error"):
             continue
         if baseline:

@@ -17,15 +17,27 @@ from evals.rundir import CONTROL_DIR, compute_points
 _STEP = re.compile(r"checkpoint-(\d+)")
 
 
+def eval_folders(folder: Path) -> list[tuple[int, Path]]:
+    """(step, eval folder) of every scored eval: the warm start (or base) at step 0, then
+    every checkpoint."""
+    evals = folder / "evals"
+    if not evals.is_dir():
+        return []
+    scored = [p for p in evals.iterdir() if (p / "summary.json").exists()]
+    named = {p.name: p for p in scored}
+    start = named.get("warm-start") or named.get("base")
+    steps = {int(m[1]): p for p in scored if (m := _STEP.fullmatch(p.name))}
+    return ([(0, start)] if start else []) + sorted(steps.items())
+
+
+def summaries(folder: Path) -> dict:
+    """The summaries of one eval folder (one-line errors for unreadable files)."""
+    return dict(collect([folder]))[folder.name]
+
+
 def curve(folder: Path) -> list[tuple[int, dict]]:
     """(step, summaries): the warm start (or base) at step 0, then every checkpoint."""
-    if not (folder / "evals").is_dir():
-        return []
-    runs = dict(collect([folder]))
-    start = runs.get("warm-start") or runs.get("base")
-    points = [(0, start)] if start else []
-    steps = {int(m[1]): s for label, s in runs.items() if (m := _STEP.fullmatch(label))}
-    return points + sorted(steps.items())
+    return [(step, summaries(path)) for step, path in eval_folders(folder)]
 
 
 def _bounds(s: dict) -> tuple[float, float, float]:
@@ -128,30 +140,17 @@ def plot_rewards(out: Path, path: Path) -> bool:
     return True
 
 
-def eval_folders(folder: Path) -> list[tuple[int, Path]]:
-    """(step, eval folder): the warm start (or base) at step 0, then every checkpoint; the
-    folders `curve` reads its summaries from."""
-    evals = folder / "evals"
-    if not evals.is_dir():
-        return []
-    start = next((evals / n for n in ("warm-start", "base") if (evals / n).is_dir()), None)
-    points = [(0, start)] if start is not None else []
-    steps = {int(m[1]): p for p in evals.iterdir() if (m := _STEP.fullmatch(p.name))}
-    return points + sorted(steps.items())
-
-
 def verdict_lines(out: Path, keys: list[str]) -> list[str]:
     """GRPO's last checkpoint against the warm start, the control's last checkpoint and the
     no-tracking answer, by the paired test on the same held-out examples."""
-    grpo, control = curve(out), curve(out / CONTROL_DIR)
-    folders, control_folders = eval_folders(out), eval_folders(out / CONTROL_DIR)
-    if len(grpo) < 2 or len(folders) < 2:
+    grpo, control = eval_folders(out), eval_folders(out / CONTROL_DIR)
+    if len(grpo) < 2:
         return []
-    start, last = grpo[0][1], grpo[-1][1]
-    start_dir, last_dir = folders[0][1], folders[-1][1]
+    (_, start_dir), (_, last_dir) = grpo[0], grpo[-1]
+    start, last = summaries(start_dir), summaries(last_dir)
     # the control's folder holds checkpoints only: its step 0 is the run's warm start
-    control_last = control[-1][1] if control else None
-    control_dir = control_folders[-1][1] if control_folders else None
+    control_dir = control[-1][1] if control else None
+    control_last = summaries(control_dir) if control_dir else None
     lines = [
         "## Did GRPO help?",
         "",
@@ -252,16 +251,22 @@ def sample_lines(out: Path, keys: list[str], per_key: int = 1, chars: int = 600)
     return lines
 
 
-def _compute_evals(run: Path) -> list[tuple[str, dict, dict]]:
-    """(label, compute point, summaries) of every eval of a run (and its control) that has a
-    compute point."""
+def compute_evals(run: Path) -> list[tuple[str, dict, Path, dict]]:
+    """(label, compute point, eval folder, summaries) of every eval of a run (and its
+    control) that has a compute point, in the order they were recorded."""
     out = []
     for folder, label in ((run, run.name), (run / CONTROL_DIR, f"{run.name}:control")):
         for point in compute_points(folder):
-            path = folder / "evals" / str(point.get("eval")) / "summary.json"
-            if point.get("eval") and path.exists():
-                out.append((label, point, dict(collect([path.parent]))[path.parent.name]))
+            path = folder / "evals" / str(point.get("eval"))
+            if point.get("eval") and (path / "summary.json").exists():
+                out.append((label, point, path, summaries(path)))
     return out
+
+
+def last_within(evals: list[tuple[str, dict, Path, dict]], label: str, budget: float):
+    """The last of `evals` with this label recorded within `budget` CPU-minutes, or None."""
+    within = [e for e in evals if e[0] == label and e[1]["cpu_s"] <= budget * 60]
+    return within[-1] if within else None
 
 
 def _score_cell(summary: dict | None) -> str:
@@ -276,16 +281,16 @@ def compute_table(runs: list[Path], budget: float | None = None) -> list[str]:
     """Held-out scores of every eval against the training CPU- and wall-minutes spent before
     it (`compute.json`), the warm start's check curve, and with `budget` (CPU-minutes) each
     run's last eval within it; empty when no run has compute points."""
-    points = [p for run in map(Path, runs) for p in _compute_evals(run)]
+    points = [p for run in map(Path, runs) for p in compute_evals(run)]
     if not points:
         return []
-    keys = sorted({k for _, _, s in points for k in s}, key=lambda k: (k.startswith("cat"), k))
+    keys = sorted({k for *_, s in points for k in s}, key=lambda k: (k.startswith("cat"), k))
     lines = [
         "| run | eval | CPU-min | wall-min | " + " | ".join(keys) + " |",
         "|---" * (4 + len(keys)) + "|",
     ]
-    for label, point, summaries in points:
-        cells = " | ".join(_score_cell(summaries.get(k)) for k in keys)
+    for label, point, _, scores in points:
+        cells = " | ".join(_score_cell(scores.get(k)) for k in keys)
         lines.append(
             f"| {label} | {point['eval']} | {point['cpu_s'] / 60:.1f} | "
             f"{point['wall_s'] / 60:.1f} | {cells} |"
@@ -301,10 +306,10 @@ def compute_table(runs: list[Path], budget: float | None = None) -> list[str]:
         lines += ["", f"At {budget:g} CPU-minutes (each run's last eval within them):", ""]
         lines += ["| run | eval | CPU-min | " + " | ".join(keys) + " |"]
         lines += ["|---" * (3 + len(keys)) + "|"]
-        for label in dict.fromkeys(lab for lab, _, _ in points):
-            within = [(p, s) for lab, p, s in points if lab == label and p["cpu_s"] <= budget * 60]
-            if within:
-                p, s = within[-1]
+        for label in dict.fromkeys(e[0] for e in points):
+            found = last_within(points, label, budget)
+            if found:
+                _, p, _, s = found
                 cells = " | ".join(_score_cell(s.get(k)) for k in keys)
                 lines.append(f"| {label} | {p['eval']} | {p['cpu_s'] / 60:.1f} | {cells} |")
             else:

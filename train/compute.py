@@ -59,7 +59,9 @@ class Ledger:
             last = self.points[-1]
             self.offset = (last["cpu_s"], last["wall_s"])
         else:  # the control continues from the run's warm-start point
-            start = [p for p in compute_points(start_from or folder) if p["eval"] == label]
+            start = (
+                [p for p in compute_points(start_from) if p["eval"] == label] if start_from else []
+            )
             self.offset = (start[-1]["cpu_s"], start[-1]["wall_s"]) if start else (0.0, 0.0)
         self.clock0 = CLOCK.read()
 
