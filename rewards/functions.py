@@ -97,7 +97,7 @@ def _format(text: str, row: dict, scorer: Scorer) -> float:
 
 
 def _trace(text: str, row: dict, scorer: Scorer) -> float | None:
-    if scorer.trace is None or not row.get("actions") or not row.get("states"):
+    if scorer.trace is None or not all(row.get(f) for f in scorer.trace_fields):
         return None
     return scorer.trace(text, row)
 

@@ -29,6 +29,7 @@ class Scorer:
     metrics: Callable[[dict, object], dict] | None = None
     ci: Literal["wilson", "clustered"] = "wilson"  # 95% interval of the summary
     trace: Callable[[str, dict], float | None] | None = None  # share of trace steps right
+    trace_fields: tuple[str, ...] = ("actions", "states")  # row fields the trace check reads
     answer_line: bool = True  # the strict format is one FINAL ANSWER line, last
     official_partial: bool = False  # the benchmark's per-example score is the partial credit
 

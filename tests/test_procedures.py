@@ -2,6 +2,7 @@
 question generator's dependency rule (a directed path in either direction)."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -75,3 +76,28 @@ def test_loader_handles_comments_bad_bytes_and_names_bad_lines(tmp_path):
     (tmp_path / "r.flow").write_text("1 1 6 t 1 1\n")
     with pytest.raises(DataError, match=r"r.flow:1: expected 7 fields"):
         load_erfgc(tmp_path / "r")
+
+
+def test_procedure_trace_copies_the_asked_steps_in_the_question_order():
+    from data_gen.domain import get_domain
+    from rewards.functions import REWARDS
+
+    spec = get_domain("procedure")
+    tasks = [spec.cut(r) for r in spec.generate(spec.config(), "train", 0, 40)]
+    assert {t["direction"] for t in tasks} == {"before", "after"}
+    for task in tasks:
+        trace = spec.write_trace(task)
+        first, second, answer = trace.splitlines()
+        x, y = (int(n) for n in re.findall(r"Step (\d+)", task["binary_question"]))
+        assert first == f"Step {x}: {task['steps'][x - 1]}"
+        assert second == f"Step {y}: {task['steps'][y - 1]}"
+        assert answer == ("Yes." if task["label"] else "No.")
+        assert spec.scorer.parse(trace, task) == task["label"]  # CaT-Bench's setting-A parser
+        assert REWARDS["trace"][0](trace, task, spec.scorer) == 1.0
+        # a miscopied step, a missing one, an extra one: each scores less
+        other = next(s for s in task["steps"] if s != task["steps"][x - 1])
+        assert spec.scorer.trace(trace.replace(first, f"Step {x}: {other}"), task) == 0.5
+        assert spec.scorer.trace(trace.replace(first + "\n", ""), task) == 0.5
+        extra = f"Step {len(task['steps']) + 1}: {other}\n"
+        assert spec.scorer.trace(extra + trace, task) == pytest.approx(2 / 3)
+    assert REWARDS["trace"][0]("Yes.", {"label": 1}, spec.scorer) is None  # no steps: no trace

@@ -6,7 +6,9 @@ plan i, dependent or not with equal odds."""
 
 from __future__ import annotations
 
+import dataclasses
 import random
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
@@ -16,6 +18,7 @@ from data_gen.domains.minecraft.domain import MinecraftConfig
 from data_gen.procedures import catbench_prompt, questions
 from data_gen.records import fingerprint
 from rewards.scorers import CATBENCH
+from rewards.trace import step_score
 
 NAME = "procedure"
 
@@ -43,14 +46,43 @@ def generate(
         yield {**row, "example_id": f"{NAME}-{split}-{idx:06d}", "source": f"sim-{split}-{idx}"}
 
 
+# Trace: the two steps the question names, in its order (`Step x: <text>`), then the yes/no.
+# Copying a step by its number is the shell trace's lookup; the answer is then read off two
+# short step texts side by side. Crafting steps hold no standalone "yes" or "no", so the
+# answer is the response's first one, as CaT-Bench's setting-A parser reads it.
+_STEP = re.compile(r"^Step (\d{1,3}): (.+)$", re.MULTILINE)
+
+
+def asked_steps(row: dict) -> list[tuple[int, str]]:
+    """(number, text) of the steps the question names, in the question's order."""
+    i, j = row["step_pair_idx_asked_about"]
+    order = (j, i) if row.get("direction") == "after" else (i, j)
+    return [(k + 1, row["steps"][k]) for k in order]
+
+
+def write_trace(task: dict) -> str:
+    lines = [f"Step {k}: {text}" for k, text in asked_steps(task)]
+    return "\n".join([*lines, "Yes." if int(task["target"]) else "No."])
+
+
+def check_trace(text: str, row: dict) -> float | None:
+    """The share of the asked steps copied right; a line for any other step counts against."""
+    asked = asked_steps(row)
+    slot = {number: k for k, (number, _) in enumerate(asked, 1)}
+    written = ((slot.get(int(m[1]), -int(m[1])), m[2].strip()) for m in _STEP.finditer(text))
+    return step_score(written, [text for _, text in asked])
+
+
 class ProcedureDomain(Domain):
     name = NAME
     config_cls = ProcedureConfig
-    scorer = CATBENCH
+    scorer = dataclasses.replace(
+        CATBENCH, trace=check_trace, trace_fields=("steps", "step_pair_idx_asked_about")
+    )
     has_actions = False
     styles = ("A",)
     paper_style = "A"
-    row_fields = ("label",)
+    row_fields = ("label", "steps", "step_pair_idx_asked_about", "direction")
     tokenizer_records = 60
 
     generate = staticmethod(generate)
@@ -72,8 +104,7 @@ class ProcedureDomain(Domain):
     def training_prompt(self, example: dict) -> str:
         return catbench_prompt(example, "A")
 
-    def write_trace(self, task: dict) -> str:
-        return "Yes." if int(task["target"]) else "No."
+    write_trace = staticmethod(write_trace)
 
     def tokenizer_texts(self) -> list[str]:
         rows = self.generate(ProcedureConfig(), "train", 0, self.tokenizer_records)
