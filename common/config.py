@@ -35,7 +35,7 @@ def coerce(value: Any, hint: Any, where: str) -> Any:
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
-        errors = []
+        errors, inner = [], []  # inner: errors inside a mapping or list the value is
         for arg in args:
             if arg is type(None):
                 continue
@@ -43,7 +43,11 @@ def coerce(value: Any, hint: Any, where: str) -> Any:
                 return coerce(value, arg, where)
             except ConfigError as exc:
                 errors.append(str(exc))
-        raise ConfigError(errors[0] if errors else f"{where}: bad value {value!r}")
+                kinds = {dict: dict, list: (list, tuple), tuple: (list, tuple)}
+                kind = kinds.get(typing.get_origin(arg))
+                if kind is not None and isinstance(value, kind):
+                    inner.append(str(exc))
+        raise ConfigError((inner or errors or [f"{where}: bad value {value!r}"])[0])
     if origin is typing.Literal:
         if value not in args:
             choices = ", ".join(repr(a) for a in args)

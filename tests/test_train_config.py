@@ -39,6 +39,11 @@ BAD = [
     ("data: {tasks: [{domain: shell, options: {n_shells: 12}}]}\n", "n_shells"),
     ("eval: {actions: [0]}\n", "eval.actions"),
     ("lora: {target_modules: 7}\n", "lora.target_modules"),
+    ("warm_start: {stop_accuracy: 1.5}\n", "warm_start.stop_accuracy must be in (0, 1]"),
+    ("warm_start: {stop_accuracy: {shell: 0}}\n", "warm_start.stop_accuracy.shell must be"),
+    ("warm_start: {stop_accuracy: {chess: 0.5}}\n", "stop_accuracy.chess: not trained"),
+    ("warm_start: {stop_accuracy: {}}\n", "name at least one domain"),
+    ("warm_start: {stop_accuracy: {shell: high}}\n", "stop_accuracy.shell must be a number"),
     ("grpo: [1, 2\n", "not valid YAML"),
     ("- just\n- a list\n", "must be a mapping"),
 ]
@@ -185,3 +190,13 @@ def test_a_missing_catbench_file_is_a_one_line_error_before_anything_is_written(
         check_catbench(str(tmp_path / "missing.jsonl"))
     check_catbench(None)
     check_catbench("some-org/catbench")  # a hub id is resolved by the runner
+
+
+def test_stop_levels_per_domain_wait_for_every_named_domain():
+    from train.stages import levels_reached
+
+    right = {"shell": [True, False, False, False], "procedure": [True, True, True, False]}
+    assert levels_reached({"": 0.5}, 0.5, right)  # a number: the mean over every check task
+    assert not levels_reached({"shell": 0.5, "procedure": 0.5}, 0.5, right)  # shell is at 0.25
+    assert levels_reached({"shell": 0.25, "procedure": 0.75}, 0.5, right)
+    assert not levels_reached({"boxes": 0.1}, 0.5, right)  # no check task of boxes: not reached

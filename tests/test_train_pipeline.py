@@ -104,6 +104,10 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     assert evals[0]["cpu_s"] == 0 and evals[1]["cpu_s"] > 0
     assert all(a["cpu_s"] <= b["cpu_s"] for a, b in itertools.pairwise(evals))
     assert "## Held-out accuracy per training CPU-minute" in report
+    # the warm start's checks, per domain; a level per domain not reached: no early stop
+    checks = [p for p in points if p.get("check_accuracy")]
+    assert [p["step"] for p in checks] == [10, 20]
+    assert set(checks[0]["check_accuracy"]) <= set(DOMAINS)
     # held-out: no training prompt is a test example
     test_ids = {
         json.loads(x)["fingerprint"]

@@ -186,8 +186,10 @@ class WarmStartSection:
     warmup_ratio: float = 0.05
     # Stop early once greedy accuracy on training tasks with `check_actions` actions reaches
     # `stop_accuracy` (checked every `check_every` steps): RL starts from a model that can
-    # sometimes solve the task, not from one SFT already solved.
-    stop_accuracy: float | None = None
+    # sometimes solve the task, not from one SFT already solved. A number is the level of the
+    # mean over every check task; a mapping (domain: level) stops once every named domain is
+    # at its own level, so a domain that starts at its majority answer cannot stop the rest.
+    stop_accuracy: float | dict[str, float] | None = None
     check_every: int = 100
     check_actions: int = 10
     check_size: int = 64
@@ -212,8 +214,12 @@ class WarmStartSection:
         check_range("warm_start.check_every", self.check_every, 1, 10_000_000)
         check_range("warm_start.check_actions", self.check_actions, 1, 100)
         check_range("warm_start.check_size", self.check_size, 1, 100_000)
-        if self.stop_accuracy is not None and not 0 < self.stop_accuracy <= 1:
-            raise ConfigError("warm_start.stop_accuracy must be in (0, 1]")
+        for name, level in self.stop_levels().items():
+            if not 0 < level <= 1:
+                where = "warm_start.stop_accuracy" + (f".{name}" if name else "")
+                raise ConfigError(f"{where} must be in (0, 1], got {level}")
+        if self.stop_accuracy == {}:
+            raise ConfigError("warm_start.stop_accuracy: name at least one domain")
         if not 0 <= self.warmup_ratio < 1:
             raise ConfigError("warm_start.warmup_ratio must be in [0, 1)")
         check_range(
@@ -223,6 +229,14 @@ class WarmStartSection:
             65536,
         )
         ActionCounts.parse(self.actions)
+
+    def stop_levels(self) -> dict[str, float]:
+        """Domain -> stop level; the key "" is the level of the mean over every check task."""
+        if self.stop_accuracy is None:
+            return {}
+        if isinstance(self.stop_accuracy, dict):
+            return dict(self.stop_accuracy)
+        return {"": self.stop_accuracy}
 
     @property
     def options(self) -> dict[str, Any]:
@@ -403,6 +417,12 @@ class TrainConfig:
                         f"rewards[{spec.name}].domains: {d!r} is not trained (data.tasks: "
                         f"{', '.join(sorted(trained))})"
                     )
+        for d in self.warm_start.stop_levels():
+            if d and d not in trained:
+                raise ConfigError(
+                    f"warm_start.stop_accuracy.{d}: not trained (data.tasks: "
+                    f"{', '.join(sorted(trained))})"
+                )
         if all(s.weight == 0 for s in self.rewards):
             raise ConfigError("rewards: every weight is 0, nothing to train on")
         labels = [s.label for s in self.rewards]

@@ -54,6 +54,13 @@ def trainer_options(options: dict) -> dict:
     return merged
 
 
+def levels_reached(levels: dict[str, float], mean: float, right: dict[str, list[bool]]) -> bool:
+    """Every stop level met: the mean's (key "") and each named domain's own accuracy."""
+    means = {d: sum(v) / len(v) for d, v in right.items()}
+    means[""] = mean
+    return all(means.get(d, 0.0) >= level for d, level in levels.items())
+
+
 class AccuracyStop(TrainerCallback):
     """Stops the warm start once greedy accuracy on fixed training tasks reaches a threshold.
 
@@ -64,7 +71,7 @@ class AccuracyStop(TrainerCallback):
 
         self.out = out
         w = cfg.warm_start
-        self.every, self.threshold = w.check_every, w.stop_accuracy
+        self.every, self.levels = w.check_every, w.stop_levels()
         counts = ActionCounts.parse(w.check_actions)
         rng = random.Random(f"warm-check/{cfg.data.seed}")
         self.tasks = [pool.task(rng, counts) for _ in range(w.check_size)]
@@ -92,7 +99,7 @@ class AccuracyStop(TrainerCallback):
                 f"{point['cpu_s'] / 60:.1f} CPU-min, {point['wall_s'] / 60:.1f} min training",
                 flush=True,
             )
-        if accuracy >= self.threshold:
+        if levels_reached(self.levels, accuracy, right):
             control.should_training_stop = True
 
     def _check(self, model, processing_class) -> tuple[float, dict[str, list[bool]]]:
