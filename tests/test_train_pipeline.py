@@ -150,6 +150,18 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     assert [p["eval"] for p in control_points] == ["checkpoint-2", "checkpoint-4"]
     assert control_points[0]["cpu_s"] > warm_cpu  # the control starts from the warm start
     assert _train(out, "--control", "sft").returncode == 2  # a second control needs --resume
+    # a resumed control keeps the budget it was trained on (here: one stored with fewer traces)
+    stored = dict(budget, traces=budget["traces"] - 1, batch=budget["batch"] + 1)
+    (folder / "budget.json").write_text(json.dumps(stored))
+    resumed = _train(out, "--control", "sft", "--resume")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert json.loads((folder / "budget.json").read_text()) == stored
+    assert f"SFT control: {json.dumps(stored)}" in resumed.stdout
+    # --max-steps below the last saved step is refused before anything runs
+    short = _train(out, "--resume", "--max-steps", "2")
+    assert short.returncode == 2 and "below the last saved step" in short.stderr
+    assert len(short.stderr.strip().splitlines()) == 1
+    assert not (out / "checkpoint-5").exists() and not (out / "checkpoint-3").exists()
 
 
 def _kill_after_checkpoint_2(cmd: list[str], out: Path) -> Path:

@@ -52,6 +52,13 @@ def check_run_dir(out: Path, cfg: TrainConfig, resume: bool, control: str | None
             )
     elif resume and control is None:
         raise ConfigError(f"no run to resume in {out}")
+    saved = _checkpoints(out / CONTROL_DIR if control else out)
+    last = int(saved[-1].name.split("-")[-1]) if resume and saved else 0
+    if last > cfg.grpo.steps:
+        raise ConfigError(
+            f"grpo.steps (--max-steps) {cfg.grpo.steps} is below the last saved step, "
+            f"{saved[-1]}; resume with --max-steps {last} or more"
+        )
 
 
 def check_catbench(questions: str | None) -> None:

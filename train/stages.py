@@ -12,6 +12,7 @@ from pathlib import Path
 import torch
 from transformers import TrainerCallback
 
+from common.errors import DataError
 from data_gen.domain import get_domain, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.models import processing_class
@@ -187,23 +188,31 @@ def grpo_sampled_tokens(cfg: TrainConfig, out: Path) -> int | None:
     return sampled[1] if sampled else None
 
 
-def control_rows(cfg: TrainConfig, pool: TaskPool, tokenizer, out: Path) -> tuple[list, dict]:
+def control_rows(
+    cfg: TrainConfig, pool: TaskPool, tokenizer, out: Path, stored: dict | None = None
+) -> tuple[list, dict]:
     """The control's unique traces and its budget. GRPO trains `num_iterations` times on each
     batch it samples, so the control sees each trace that often too. Once GRPO has run, the
     traces add up to the completion tokens GRPO sampled (token-matched; the batch per step
-    follows); before, to the sequences it samples (`steps x batch / num_iterations`)."""
+    follows); before, to the sequences it samples (`steps x batch / num_iterations`). A
+    `stored` budget (a resumed control's) is kept as it was: the same traces, the same batch."""
     g = cfg.grpo.options
     counts = ActionCounts.parse(cfg.grpo.actions)
+
+    def row(i: int) -> dict:
+        (one,) = sft_rows(pool, counts, 1, g["seed"], f"control/{i}")
+        return one
+
+    if stored is not None:
+        return [row(i) for i in range(int(stored["traces"]))], stored
     passes = g["num_iterations"]
     target = grpo_sampled_tokens(cfg, out)
-    rows, tokens, i = [], 0, 0
+    rows, tokens = [], 0
     per_step = g["per_device_train_batch_size"] * g["gradient_accumulation_steps"]
     sequences = max(1, cfg.grpo.steps * per_step // passes)
     while (tokens < target) if target is not None else (len(rows) < sequences):
-        (row,) = sft_rows(pool, counts, 1, g["seed"], f"control/{i}")
-        rows.append(row)
-        tokens += len(tokenizer(completion_text(row["completion"]))["input_ids"])
-        i += 1
+        rows.append(row(len(rows)))
+        tokens += len(tokenizer(completion_text(rows[-1]["completion"]))["input_ids"])
     batch = -(-len(rows) * passes // cfg.grpo.steps)  # ceil: every trace seen `passes` times
     budget = {
         "matched": "tokens" if target is not None else "sequences",
@@ -230,7 +239,15 @@ def sft_control(
     folder = out / CONTROL_DIR
     g = cfg.grpo.options
     tokenizer = processing_class(policy)
-    rows, budget = control_rows(cfg, pool, getattr(tokenizer, "tokenizer", tokenizer), out)
+    saved = folder / "budget.json"
+    stored = None
+    if resume and saved.exists():
+        try:
+            stored = json.loads(saved.read_text())
+            int(stored["traces"])
+        except (ValueError, TypeError, KeyError):
+            raise DataError(f"{saved}: not a control budget; delete {folder} to retrain") from None
+    rows, budget = control_rows(cfg, pool, getattr(tokenizer, "tokenizer", tokenizer), out, stored)
     keep = ("learning_rate", "lr_scheduler_type", "warmup_steps", "warmup_ratio", "seed")
     keep += ("weight_decay", "max_grad_norm", "adam_beta1", "adam_beta2", "optim", "bf16")
     options = trainer_options(
@@ -250,7 +267,8 @@ def sft_control(
     )
     if trainer_is_main():
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "budget.json").write_text(json.dumps(budget))
+        if stored is None:  # written once, when the control is first trained
+            saved.write_text(json.dumps(budget))
         print(f"SFT control: {json.dumps(budget)}", flush=True)
     hook = EvalHook(cfg, folder, policy, device, report_dir=out)
     trainer = SFTTrainer(
