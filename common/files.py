@@ -92,6 +92,23 @@ def atomic_path(
         raise
 
 
+def read_json_object(path: str | os.PathLike, default: dict | None = None) -> dict:
+    """A JSON object from a file; `default` when the file is missing and a default is given.
+    Unreadable, truncated or non-object JSON is a one-line DataError naming the file."""
+    path = Path(path)
+    if default is not None and not path.exists():
+        return default
+    try:
+        data = json.loads(path.read_text())
+    except OSError as exc:
+        raise DataError(f"{path}: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise DataError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise DataError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
+
+
 def write_json(path: str | os.PathLike, obj: object) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(obj, indent=2) + "\n")

@@ -4,9 +4,9 @@ the report. It replaces the card TRL writes, which names no base model."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from common.files import read_json_object
 from evals.report import collect, main_keys
 
 
@@ -20,7 +20,7 @@ def _cell(s: dict | None) -> str:
 def write_model_card(out: Path, model_name: str, base_path: str, report: Path) -> Path:
     """Write DIR/README.md (and DIR/final/README.md when the adapter exists)."""
     out = Path(out)
-    config = json.loads((out / "config.json").read_text())
+    config = read_json_object(out / "config.json")
     runs = [(label, s) for label, s in collect([out]) if label in ("base", "warm-start", "final")]
     keys = main_keys(runs, config.get("eval", {}).get("actions"))
     lora = config.get("lora", {}).get("peft", {})

@@ -8,11 +8,11 @@ of actions, and CaT-Bench P/R/F1 and temporal consistency per run.
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
 from common.errors import DataError
+from common.files import read_json_object
 from evals.rundir import CONTROL_DIR
 
 KEY = re.compile(r"^(?P<task>[^/]+/[^@]+)(?:@(?P<n>\d+))?$")
@@ -60,12 +60,19 @@ def collect(dirs: list[str | Path]) -> list[tuple[str, dict]]:
 
 
 def _load(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{path}: unreadable summary ({exc})") from None
-    if not isinstance(data, dict):
-        raise DataError(f"{path}: expected a JSON object")
+    """A summary.json: task key -> task summary, each checked before any report uses it."""
+    data = read_json_object(path)
+    for key, task in data.items():
+        if not KEY.match(key):
+            raise DataError(f"{path}: {key!r} is not a task key (domain/modality[@N])")
+        if not isinstance(task, dict):
+            raise DataError(f"{path}: {key} is not a task summary (a JSON object)")
+        for field in ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper"):
+            value = task.get(field)
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, int | float)
+            ):
+                raise DataError(f"{path}: {key}.{field} is not a number ({value!r})")
     return data
 
 
@@ -247,7 +254,7 @@ def _training_lines(run_dir: Path, runs: list[tuple[str, dict]], out_dir: Path) 
 
     actions = None
     if (run_dir / "config.json").exists():
-        actions = json.loads((run_dir / "config.json").read_text()).get("eval", {}).get("actions")
+        actions = read_json_object(run_dir / "config.json").get("eval", {}).get("actions")
     keys = main_keys(runs, actions)
     lines: list[str] = []
     if tr.plot_curves(run_dir, keys, out_dir / "curves.png"):

@@ -10,6 +10,7 @@ import json
 import re
 from pathlib import Path
 
+from common.files import read_json_object
 from evals.paired import cell, compare_baseline, compare_evals, rows_file
 from evals.report import collect, fmt_ci
 from evals.rundir import CONTROL_DIR, compute_points
@@ -192,7 +193,7 @@ def sampled_completions(history: list[dict], batch: int) -> tuple[int, int] | No
 
 def _compute_lines(out: Path) -> list[str]:
     """What each side consumed: GRPO's sampled completion tokens, the control's trace tokens."""
-    config = json.loads((out / "config.json").read_text()) if (out / "config.json").exists() else {}
+    config = read_json_object(out / "config.json", default={})
     trl = config.get("grpo", {}).get("trl", {})
     batch = trl.get("per_device_train_batch_size")
     sampled = (

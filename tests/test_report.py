@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from PIL import Image
 
 from evals.report import collect, write_report
@@ -133,3 +134,36 @@ def test_the_transfer_matrix_has_a_row_per_run_and_stage(tmp_path):
     )
     assert "No tracking (the start state): shell 0.310." in section
     assert Image.open(tmp_path / "out" / "transfer.png").size[0] > 100
+
+
+FOREIGN = [
+    ('{"accuracy": 0.5}', "'accuracy' is not a task key"),
+    ('{"shell/text": 5}', "shell/text is not a task summary"),
+    ('{"shell/text": {"accuracy": "high"}}', "shell/text.accuracy is not a number"),
+    ('{"shell/text": {"accuracy": 0.5', "not valid JSON"),
+    ("[1, 2]", "expected a JSON object, got list"),
+]
+
+
+@pytest.mark.parametrize("text,message", FOREIGN)
+def test_foreign_or_truncated_summaries_are_one_line_errors(tmp_path, capsys, text, message):
+    from evals.cli import main
+
+    (tmp_path / "evals" / "base").mkdir(parents=True)
+    (tmp_path / "evals" / "base" / "summary.json").write_text(text)
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "summary.json" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_truncated_run_config_is_a_one_line_error(tmp_path, capsys):
+    from evals.cli import main
+
+    (tmp_path / "evals" / "base").mkdir(parents=True)
+    (tmp_path / "evals" / "base" / "summary.json").write_text(
+        json.dumps({"shell/text@2": _summary(0.5, 0.4, 0.6)})
+    )
+    (tmp_path / "config.json").write_text('{"eval": {"actions": [')
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "config.json: not valid JSON" in err and len(err.strip().splitlines()) == 1, err
