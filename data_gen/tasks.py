@@ -19,6 +19,7 @@ def select_examples(
     """The official selection: in source order, the first row of each unique fingerprint."""
     spec = get_domain(domain)
     seen: set[str] = set()
+    ids: dict[object, int] = {}  # example_id -> the test row that selected it
     selected = []
     for index, record in enumerate(records):
         if not isinstance(record, dict):
@@ -27,6 +28,12 @@ def select_examples(
         if key in seen:
             continue
         task = spec.cut(record, actions, where=f"test row {index}")
+        example_id = task.get("example_id")
+        if example_id in ids:
+            raise DataError(
+                f"test row {index}: example_id {example_id!r} repeats test row {ids[example_id]}"
+            )
+        ids[example_id] = index
         seen.add(key)
         task.update(source_row=index, fingerprint=key)
         selected.append(task)

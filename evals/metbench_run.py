@@ -14,7 +14,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from common.errors import ConfigError
+from common.errors import ConfigError, DataError
 from common.files import write_json
 from data_gen.domain import Domain, get_domain, task_messages
 from data_gen.records import normalise, read_records
@@ -160,6 +160,10 @@ def held_out_fingerprints(options: MetbenchOptions) -> set[str]:
 def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
     """Select every domain's examples first (bad input fails before the model loads)."""
     selections = plan(options)
+    if options.resume:
+        for selection in selections:
+            for modality in options.modalities:
+                check_resumed(rundir, selection, _rows_name(selection, modality))
     backend = make_backend()
     floor = getattr(backend, "max_tokens", None)
     rundir.start()  # only now: a run that failed to start leaves nothing behind
@@ -173,6 +177,23 @@ def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
         for modality in options.modalities:
             failed |= _run_one(options, backend, rundir, selection, modality)
     return 1 if failed else 0
+
+
+def _rows_name(selection: Selection, modality: str) -> str:
+    return f"{selection.domain.name}-{modality}{selection.suffix}.jsonl"
+
+
+def check_resumed(rundir: Any, selection: Selection, name: str) -> None:
+    """Every row kept from before must be an example of this selection, on the same input (the
+    same fingerprint); rows scored on another file's examples are refused."""
+    expected = {e["example_id"]: e["fingerprint"] for e in selection.examples}
+    for row in rundir.read_rows(name, repair=True):  # read only: a refused start writes nothing
+        example_id = row.get("example_id")
+        if expected.get(example_id) != row.get("fingerprint"):
+            raise DataError(
+                f"{rundir.path / name}: row {example_id!r} was scored on an input that is not "
+                "in this selection (the data changed since); start a new --output"
+            )
 
 
 def trace_budget(selection: Selection, tokenizer: Any, floor: int) -> int:
@@ -197,7 +218,7 @@ def _run_one(
 ) -> bool:
     spec, n, examples = selection.domain, selection.actions, selection.examples
     style = spec.paper_style if options.prompt == "paper" else options.prompt
-    name = f"{spec.name}-{modality}{selection.suffix}.jsonl"
+    name = _rows_name(selection, modality)
     previous = rundir.compact(name) if options.resume else {}
     pending = [e for e in examples if e["example_id"] not in previous]
     rows = list(previous.values())

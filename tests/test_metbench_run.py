@@ -200,6 +200,37 @@ def test_resume_rules(tiny_model, tmp_path, setup, argv_extra, message):
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
+def test_resume_refuses_rows_scored_on_a_replaced_data_file(tiny_model, tmp_path):
+    data, out = tmp_path / "shell.jsonl", tmp_path / "r"
+
+    def write(seed: int) -> None:
+        spec = get_domain("shell")
+        records = spec.generate(spec.config(actions=3), "test", seed, 5)
+        data.write_text("".join(json.dumps(r) + "\n" for r in records))
+
+    args = ["metbench", "run", "--model", str(tiny_model), "--domains", "shell", "--limit", "5"]
+    args += ["--actions", "3", "--max-tokens", "8", "--data", f"shell={data}"]
+    args += ["--output", str(out)]
+    write(0)
+    evals(*args)
+    rows = (out / "shell-text.jsonl").read_bytes()
+    write(1)  # the same path and the same example ids, other examples
+    proc = evals(*args, "--resume", check=False)
+    assert proc.returncode == 2 and "the data changed since" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert (out / "shell-text.jsonl").read_bytes() == rows  # nothing rewritten
+
+
+def test_repeated_example_ids_are_an_error_naming_the_row():
+    from common.errors import DataError
+    from data_gen.tasks import select_examples
+
+    spec = get_domain("shell")
+    a, b = spec.generate(spec.config(actions=3), "test", 0, 2)
+    with pytest.raises(DataError, match="test row 1: example_id 'x' repeats test row 0"):
+        select_examples([dict(a, example_id="x"), dict(b, example_id="x")], "shell", 2, 3)
+
+
 def test_bad_model_and_bad_options_are_one_line_errors(tmp_path, capsys):
     for argv, message in [
         (["--model", str(tmp_path / "nope")], "cannot load model"),
