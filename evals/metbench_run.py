@@ -66,6 +66,12 @@ class MetbenchOptions:
                 )
         if not all(1 <= n <= 100 for n in [*self.actions, *self.sweep]):
             raise ConfigError(f"--actions must lie in 1..100, got {self.actions + self.sweep}")
+        unused = sorted(set(self.data) - set(self.domains))
+        if unused:
+            raise ConfigError(
+                f"--data {unused[0]}=...: {unused[0]} is not among --domains "
+                f"({', '.join(self.domains)}); add it or drop the file"
+            )
 
     def counts(self) -> list[int]:
         """Every number of actions scored: the main ones and the sweep's."""

@@ -236,6 +236,7 @@ def test_bad_model_and_bad_options_are_one_line_errors(tmp_path, capsys):
         (["--model", str(tmp_path / "nope")], "cannot load model"),
         (["--model", "x", "--actions", "0"], "--actions must lie"),
         (["--model", "x", "--data", "dice=a"], "--data takes"),
+        (["--model", "x", "--data", "boxes=a.jsonl"], "boxes is not among --domains (shell)"),
         (["--model", "x", "--modalities", "image"], "cannot load model 'x'"),
     ]:
         code = main(
