@@ -3,6 +3,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -157,6 +158,7 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert json.loads((folder / "budget.json").read_text()) == stored
     assert f"SFT control: {json.dumps(stored)}" in resumed.stdout
+    assert not (folder / "checkpoint-5").exists()  # a finished control trains no further step
     # --max-steps below the last saved step is refused before anything runs
     short = _train(out, "--resume", "--max-steps", "2")
     assert short.returncode == 2 and "below the last saved step" in short.stderr
@@ -211,6 +213,12 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     assert steps == sorted(set(steps)) and steps[-1] == 10
     resumed_again = _train(out, "--max-steps", "10", "--resume", "--output-dir", str(out))
     assert resumed_again.returncode == 0
+    assert not (out / "checkpoint-11").exists()  # a finished run trains no further step
+    moved = tmp_path / "moved"  # a run folder copied elsewhere resumes (nothing left to train)
+    shutil.copytree(out, moved)
+    resumed_moved = _train(moved, "--max-steps", "10", "--resume")
+    assert resumed_moved.returncode == 0, resumed_moved.stderr[-3000:]
+    assert not (moved / "checkpoint-12").exists()
 
 
 def test_resume_refuses_a_changed_config(tmp_path):

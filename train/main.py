@@ -44,7 +44,9 @@ def check_run_dir(out: Path, cfg: TrainConfig, resume: bool, control: str | None
     if stored.exists():
         if not resume and control is None:
             raise ConfigError(f"{out} already holds a run; use --resume or another --output-dir")
-        changed = config_changes(json.loads(stored.read_text()), asdict(cfg), ["grpo.steps"])
+        # where the folder is is not part of the run: a copied or moved run folder resumes
+        may_change = ["grpo.steps", "output_dir"]
+        changed = config_changes(json.loads(stored.read_text()), asdict(cfg), may_change)
         if changed:
             raise ConfigError(
                 f"--resume with a changed config ({', '.join(changed)}); only "

@@ -26,6 +26,8 @@ from train.data import TaskPool, image_columns, sft_rows, stream
 from train.hooks import EvalHook
 
 COMPLETE = ".complete"
+# checkpoint files only a resumed trainer reads (not part of a saved adapter)
+RESUME_ONLY = ("optimizer.pt", "scheduler.pt", "rng_state*.pth")
 # SFTConfig settings of the control that are not GRPO's
 SFT_CONTROL = {"completion_only_loss": True, "max_length": None, "save_total_limit": None}
 
@@ -281,6 +283,8 @@ def sft_control(
     )
     hook.trainer = trainer
     last = sorted(folder.glob("checkpoint-*"), key=lambda p: int(p.name.split("-")[-1]))
+    if resume and last and int(last[-1].name.split("-")[-1]) >= cfg.grpo.steps:
+        return int(last[-1].name.split("-")[-1])  # every step is trained
     trainer.train(resume_from_checkpoint=str(last[-1]) if resume and last else None)
     if trainer.accelerator.is_main_process:
         trainer.state.save_to_json(str(folder / "trainer_state.json"))
@@ -364,6 +368,12 @@ def grpo(
     last global step."""
     curriculum = Curriculum(cfg.curriculum) if cfg.curriculum.enabled else None
     last = checkpoints(out) if resume else []
+    if last and int(last[-1].name.split("-")[-1]) >= cfg.grpo.steps:
+        # every step is trained: resuming the trainer here would train one more
+        if trainer_is_main() and not (out / "final" / "adapter_config.json").exists():
+            shutil.rmtree(out / "final", ignore_errors=True)
+            shutil.copytree(last[-1], out / "final", ignore=shutil.ignore_patterns(*RESUME_ONLY))
+        return int(last[-1].name.split("-")[-1])
     if curriculum is not None and last:
         curriculum.load(last[-1])
     trainer = build_grpo_trainer(cfg, policy, pool, out, device, curriculum)
