@@ -19,14 +19,10 @@ from common.cli import OneLineParser
 from common.config import config_changes
 from common.errors import ConfigError, DataError
 from evals.rundir import CONTROL_DIR
+from train.checkpoints import checkpoint_step, checkpoints
 from train.config import EMBEDDED, TrainConfig, load_config
 
 COMPLETE = ".complete"
-
-
-def _checkpoints(folder: Path) -> list[Path]:
-    found = [p for p in folder.glob("checkpoint-*") if p.name.split("-")[-1].isdigit()]
-    return sorted(found, key=lambda p: int(p.name.split("-")[-1]))
 
 
 def _eval_done(out: Path, name: str) -> bool:
@@ -54,8 +50,8 @@ def check_run_dir(out: Path, cfg: TrainConfig, resume: bool, control: str | None
             )
     elif resume and control is None:
         raise ConfigError(f"no run to resume in {out}")
-    saved = _checkpoints(out / CONTROL_DIR if control else out)
-    last = int(saved[-1].name.split("-")[-1]) if resume and saved else 0
+    saved = checkpoints(out / CONTROL_DIR if control else out)
+    last = checkpoint_step(saved[-1]) if resume and saved else 0
     if last > cfg.grpo.steps:
         raise ConfigError(
             f"grpo.steps (--max-steps) {cfg.grpo.steps} is below the last saved step, "
@@ -142,7 +138,7 @@ def _evaluate_pending(cfg: TrainConfig, folder: Path, policy: str, device: str) 
     """Evaluate the checkpoints in `folder` that a killed run saved but did not evaluate."""
     from train.hooks import evaluate
 
-    for ckpt in _checkpoints(folder):
+    for ckpt in checkpoints(folder):
         if (ckpt / "adapter_config.json").exists() and not _eval_done(folder, ckpt.name):
             evaluate(cfg, folder, ckpt.name, policy, str(ckpt), device)
 
@@ -215,7 +211,7 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
         ledger(folder)  # the control's seconds, from the run's warm-start point
         last_step = stages.sft_control(cfg, policy, pool, out, resume, device)
     else:
-        last_step = stages.grpo(cfg, policy, pool, out, resume, device, _checkpoints)
+        last_step = stages.grpo(cfg, policy, pool, out, resume, device)
     if state.is_main_process:
         if control:  # the control saves no final adapter: its last checkpoint stands for it
             _evaluate_pending(cfg, folder, policy, device)

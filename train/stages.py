@@ -6,19 +6,20 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from collections.abc import Callable
 from pathlib import Path
 
 import torch
 from transformers import TrainerCallback
 
 from common.errors import DataError
+from common.files import read_json_object
 from data_gen.domain import get_domain, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.models import processing_class
 from evals.rundir import CONTROL_DIR
 from evals.training_report import sampled_completions
 from rewards.functions import build_rewards, completion_text, rows_from_columns
+from train.checkpoints import checkpoint_step, checkpoints
 from train.compute import CLOCK, ledger
 from train.config import TrainConfig
 from train.curriculum import Curriculum, CurriculumCallback
@@ -159,7 +160,7 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
         processing_class=tokenizer,
         callbacks=callbacks,
     )
-    last = sorted(ckpt_dir.glob("checkpoint-*"), key=lambda p: int(p.name.split("-")[-1]))
+    last = checkpoints(ckpt_dir)
     trainer.train(resume_from_checkpoint=str(last[-1]) if resume and last else None)
     if trainer.accelerator.is_main_process:
         tmp = out / "warm-start.tmp"
@@ -206,7 +207,7 @@ def control_rows(
         return one
 
     if stored is not None:
-        return [row(i) for i in range(int(stored["traces"]))], stored
+        return [row(i) for i in range(stored["traces"])], stored
     passes = g["num_iterations"]
     target = grpo_sampled_tokens(cfg, out)
     rows, tokens = [], 0
@@ -242,13 +243,11 @@ def sft_control(
     g = cfg.grpo.options
     tokenizer = processing_class(policy)
     saved = folder / "budget.json"
-    stored = None
-    if resume and saved.exists():
-        try:
-            stored = json.loads(saved.read_text())
-            int(stored["traces"])
-        except (ValueError, TypeError, KeyError):
-            raise DataError(f"{saved}: not a control budget; delete {folder} to retrain") from None
+    stored = read_json_object(saved) if resume and saved.exists() else None
+    if stored is not None and not isinstance(stored.get("traces"), int):
+        raise DataError(
+            f"{saved}: not a control budget (no trace count); delete {folder} to retrain"
+        )
     rows, budget = control_rows(cfg, pool, getattr(tokenizer, "tokenizer", tokenizer), out, stored)
     keep = ("learning_rate", "lr_scheduler_type", "warmup_steps", "warmup_ratio", "seed")
     keep += ("weight_decay", "max_grad_norm", "adam_beta1", "adam_beta2", "optim", "bf16")
@@ -272,6 +271,9 @@ def sft_control(
         if stored is None:  # written once, when the control is first trained
             saved.write_text(json.dumps(budget))
         print(f"SFT control: {json.dumps(budget)}", flush=True)
+    last = checkpoints(folder) if resume else []
+    if last and checkpoint_step(last[-1]) >= cfg.grpo.steps:
+        return checkpoint_step(last[-1])  # every step is trained
     hook = EvalHook(cfg, folder, policy, device, report_dir=out)
     trainer = SFTTrainer(
         model=policy,
@@ -282,10 +284,7 @@ def sft_control(
         callbacks=[hook],
     )
     hook.trainer = trainer
-    last = sorted(folder.glob("checkpoint-*"), key=lambda p: int(p.name.split("-")[-1]))
-    if resume and last and int(last[-1].name.split("-")[-1]) >= cfg.grpo.steps:
-        return int(last[-1].name.split("-")[-1])  # every step is trained
-    trainer.train(resume_from_checkpoint=str(last[-1]) if resume and last else None)
+    trainer.train(resume_from_checkpoint=str(last[-1]) if last else None)
     if trainer.accelerator.is_main_process:
         trainer.state.save_to_json(str(folder / "trainer_state.json"))
         (folder / "README.md").unlink(
@@ -362,18 +361,17 @@ def grpo(
     out: Path,
     resume: bool,
     device: str,
-    checkpoints: Callable[[Path], list[Path]],
 ) -> int:
     """Train (or continue from the last checkpoint) and save the final adapter; returns the
     last global step."""
     curriculum = Curriculum(cfg.curriculum) if cfg.curriculum.enabled else None
     last = checkpoints(out) if resume else []
-    if last and int(last[-1].name.split("-")[-1]) >= cfg.grpo.steps:
+    if last and checkpoint_step(last[-1]) >= cfg.grpo.steps:
         # every step is trained: resuming the trainer here would train one more
         if trainer_is_main() and not (out / "final" / "adapter_config.json").exists():
             shutil.rmtree(out / "final", ignore_errors=True)
             shutil.copytree(last[-1], out / "final", ignore=shutil.ignore_patterns(*RESUME_ONLY))
-        return int(last[-1].name.split("-")[-1])
+        return checkpoint_step(last[-1])
     if curriculum is not None and last:
         curriculum.load(last[-1])
     trainer = build_grpo_trainer(cfg, policy, pool, out, device, curriculum)
