@@ -26,6 +26,14 @@ def _field_types(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
+# a union member's container type -> the values it holds (an error inside one is the one to say)
+_CONTAINERS: dict[Any, type | tuple[type, ...]] = {
+    dict: dict,
+    list: (list, tuple),
+    tuple: (list, tuple),
+}
+
+
 def coerce(value: Any, hint: Any, where: str) -> Any:
     """Check `value` against a simple type hint, converting int to float where allowed."""
     origin = typing.get_origin(hint)
@@ -43,8 +51,7 @@ def coerce(value: Any, hint: Any, where: str) -> Any:
                 return coerce(value, arg, where)
             except ConfigError as exc:
                 errors.append(str(exc))
-                kinds = {dict: dict, list: (list, tuple), tuple: (list, tuple)}
-                kind = kinds.get(typing.get_origin(arg))
+                kind = _CONTAINERS.get(typing.get_origin(arg))
                 if kind is not None and isinstance(value, kind):
                     inner.append(str(exc))
         raise ConfigError((inner or errors or [f"{where}: bad value {value!r}"])[0])

@@ -252,9 +252,7 @@ def _training_lines(run_dir: Path, runs: list[tuple[str, dict]], out_dir: Path) 
     """Curves over checkpoints, verdicts, rewards and sample completions of a training run."""
     from evals import training_report as tr
 
-    actions = None
-    if (run_dir / "config.json").exists():
-        actions = read_json_object(run_dir / "config.json").get("eval", {}).get("actions")
+    actions = read_json_object(run_dir / "config.json", default={}).get("eval", {}).get("actions")
     keys = main_keys(runs, actions)
     lines: list[str] = []
     if tr.plot_curves(run_dir, keys, out_dir / "curves.png"):
