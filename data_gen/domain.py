@@ -43,6 +43,7 @@ class Domain:
     record_actions: ClassVar[int] = 100  # length of generated test records
     row_fields: ClassVar[tuple[str, ...]] = ()  # record fields the scorer reads besides target
     tokenizer_records: ClassVar[int] = 0  # records of this domain in the tokenizer corpus
+    record_fields: ClassVar[tuple[str, ...]] = ()  # fields every test record must hold
 
     def generate(
         self, config: Any, split: str, seed: int, n: int, start: int = 0
@@ -82,6 +83,13 @@ class Domain:
             for f in dataclasses.fields(config)
             if f.metadata.get("input") and (value := getattr(config, f.name))
         ]
+
+    def check_record(self, record: dict) -> None:
+        """Raise DataError("FIELD: why") unless `record` is a test record of this domain: its
+        fields present, of the right types and ranges, and consistent by the domain's rules."""
+        for name in self.record_fields:
+            if name not in record:
+                raise DataError(f"{name}: missing")
 
     def fingerprint(self, record: dict, n: int | None) -> str:
         """Official task fingerprint: [initial state, actions[:N]]."""
@@ -126,6 +134,35 @@ class ActionDomain(Domain):
 
     caption: ClassVar[str] = ""
     actions_heading: ClassVar[str] = "Here are the moves played:"
+    record_fields = ("initial_state", "actions", "states")
+
+    def replay(self, record: dict) -> Iterator[Any] | None:
+        """The state `initial_state` gives, then the state after each action, by the domain's
+        rules, each in `state_key`'s form; a bad start or action raises DataError naming it.
+        None (the default) when the domain gives no rules: only the shape is checked."""
+        return None
+
+    def state_key(self, value: Any, name: str) -> Any:
+        """A stored state (`states[k]`) in the form `replay` yields; a malformed one raises
+        DataError naming it."""
+        return value
+
+    def check_record(self, record: dict) -> None:
+        super().check_record(record)
+        actions, states = record["actions"], record["states"]
+        if not isinstance(actions, list) or not all(isinstance(a, str) for a in actions):
+            raise DataError("actions: must be a list of strings")
+        if not isinstance(states, list) or len(states) != len(actions) + 1:
+            raise DataError(
+                f"states: must be a list of {len(actions) + 1} (one per action, and the start)"
+            )
+        replayed = self.replay(record)
+        for k, expected in enumerate(replayed or ()):
+            if self.state_key(states[k], f"states[{k}]") != expected:
+                after = f"actions[{k - 1}] {actions[k - 1]!r}" if k else "initial_state"
+                raise DataError(f"states[{k}]: {states[k]!r} does not follow from {after}")
+        if "final_state" in record and record["final_state"] != states[-1]:
+            raise DataError("final_state: is not the last of states")
 
     def instructions(self, example: dict) -> str:
         raise NotImplementedError

@@ -15,8 +15,9 @@ from typing import Any
 from common.config import check_range
 from common.errors import ConfigError, DataError
 from common.text import text_key
-from data_gen.records import read_records, write_records
+from data_gen.records import read_records, record_int, write_records
 from rewards.catbench import SETTINGS
+from rewards.catbench import direction as question_direction
 
 # The CaT-Bench prompts. The A+E text (and its `nl` variant) is the `model_input` column of the
 # authors' answer dumps; A and E+A follow the layout with the request adapted.
@@ -143,13 +144,54 @@ def load_erfgc_dir(root: str | Path) -> list[StepDAG]:
     return dags
 
 
+BINARY_QUESTION = "Must Step {x} happen {rel} Step {y}?"
+QUESTION_FIELDS = ("title", "steps", "step_pair_idx_asked_about", "binary_question", "label")
+
+
+def asked_order(i: int, j: int, way: str) -> tuple[int, int, str]:
+    """(x, y, rel) of "Must Step x happen rel Step y?" about steps i < j (0-based)."""
+    return (j + 1, i + 1, "after") if way == "after" else (i + 1, j + 1, "before")
+
+
+def check_question(row: dict) -> None:
+    """Raise DataError("FIELD: why") unless `row` is a CaT-Bench question: text steps, a pair
+    of them (i < j), a binary question that asks about that pair in its direction, a 0/1
+    label. Every question of the real test file passes."""
+    for name in QUESTION_FIELDS:
+        if name not in row:
+            raise DataError(f"{name}: missing")
+    if not isinstance(row["title"], str):
+        raise DataError("title: must be text")
+    steps = row["steps"]
+    if not isinstance(steps, list) or len(steps) < 2:
+        raise DataError("steps: must be a list of at least 2 steps")
+    if not all(isinstance(step, str) and step.strip() for step in steps):
+        raise DataError("steps: every step must be a non-empty text")
+    pair = row["step_pair_idx_asked_about"]
+    if not isinstance(pair, list) or len(pair) != 2:
+        raise DataError("step_pair_idx_asked_about: must be a list of 2 step indices")
+    i, j = (record_int(k, "step_pair_idx_asked_about", 0, len(steps) - 1) for k in pair)
+    if i >= j:
+        raise DataError(f"step_pair_idx_asked_about: {pair} must be increasing")
+    way = question_direction(row)
+    if way not in ("before", "after"):
+        raise DataError(f"direction: must be before or after, got {way!r}")
+    x, y, rel = asked_order(i, j, way)
+    asked = BINARY_QUESTION.format(x=x, y=y, rel=rel)
+    if row["binary_question"] != asked:
+        raise DataError(
+            f"binary_question: {row['binary_question']!r} does not ask about "
+            f"step_pair_idx_asked_about {pair} ({way}), which is {asked!r}"
+        )
+    label = row["label"]
+    if isinstance(label, bool) or label not in (0, 1, "0", "1"):
+        raise DataError(f"label: must be 0 or 1, got {label!r}")
+
+
 def question(dag: StepDAG, i: int, j: int, label: int, direction: str, idx: int = 0) -> dict:
     """A CaT-Bench-schema question about steps i < j (0-based)."""
     kind = "dependent" if label else "nondependent"
-    if direction == "after":
-        x, y, rel = j + 1, i + 1, "after"
-    else:
-        x, y, rel = i + 1, j + 1, "before"
+    x, y, rel = asked_order(i, j, direction)
     why = (
         f"Why must Step {x} happen {rel} Step {y}?"
         if label
@@ -162,7 +204,7 @@ def question(dag: StepDAG, i: int, j: int, label: int, direction: str, idx: int 
         "steps": list(dag.steps),
         "question_type": f"{kind}_real_{direction}",
         "step_pair_idx_asked_about": [i, j],
-        "binary_question": f"Must Step {x} happen {rel} Step {y}?",
+        "binary_question": BINARY_QUESTION.format(x=x, y=y, rel=rel),
         "why_question": why,
         "label": label,
         "type": "real",

@@ -28,6 +28,32 @@ def fingerprint(value: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+class RecordError(DataError):
+    """A record that is not a task of its domain, at position `index` (0-based) of its
+    source; whoever knows the source names the file and line (`locate`)."""
+
+    def __init__(self, index: int, detail: str) -> None:
+        super().__init__(f"test row {index}: {detail}")
+        self.index, self.detail = index, detail
+
+
+def locate(path: str | os.PathLike, index: int) -> str:
+    """`FILE:LINE` of the index-th record of a JSON Lines file (blank lines skipped, as the
+    reader does), `FILE row N` of a table."""
+    if not Path(path).is_dir() and infer_format(path) == "jsonl":
+        for k, (number, _) in enumerate(json_lines(path, errors="replace")):
+            if k == index:
+                return f"{path}:{number}"
+    return f"{path} row {index}"
+
+
+def record_int(value: Any, name: str, low: int, high: int) -> int:
+    """`value` as a record field that must be an integer in low..high (not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise DataError(f"{name}: must be an integer in {low}..{high}, got {value!r}")
+    return value
+
+
 def _is_image_field(key: str) -> bool:
     return key.startswith("image_")
 

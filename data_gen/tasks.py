@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from common.errors import ConfigError, DataError
 from data_gen.domain import Domain, get_domain
+from data_gen.records import RecordError
 
 MAX_TASK_ACTIONS = 100
 
@@ -16,24 +17,35 @@ MAX_TASK_ACTIONS = 100
 def select_examples(
     records: Iterable[dict], domain: str | Domain, limit: int = 500, actions: int | None = 10
 ) -> list[dict]:
-    """The official selection: in source order, the first row of each unique fingerprint."""
+    """The official selection: in source order, the first row of each unique fingerprint.
+    Every row read is checked against the domain first (`Domain.check_record`); a bad row
+    is a RecordError giving its position."""
     spec = get_domain(domain)
     seen: set[str] = set()
-    ids: dict[object, int] = {}  # example_id -> the test row that selected it
+    ids: dict[str, int] = {}  # example_id -> the test row that holds it
     selected = []
     for index, record in enumerate(records):
         if not isinstance(record, dict):
-            raise DataError(f"test row {index}: expected a record (an object)")
+            raise RecordError(index, "expected a record (an object)")
+        try:
+            spec.check_record(record)
+        except DataError as exc:
+            raise RecordError(index, str(exc)) from None
+        example_id = record.get("example_id")
+        if not isinstance(example_id, str) or not example_id:
+            raise RecordError(index, f"example_id: must be a non-empty text, got {example_id!r}")
+        if example_id in ids:
+            raise RecordError(
+                index, f"example_id {example_id!r} repeats test row {ids[example_id]}"
+            )
+        ids[example_id] = index
         key = spec.fingerprint(record, actions)
         if key in seen:
             continue
-        task = spec.cut(record, actions, where=f"test row {index}")
-        example_id = task.get("example_id")
-        if example_id in ids:
-            raise DataError(
-                f"test row {index}: example_id {example_id!r} repeats test row {ids[example_id]}"
-            )
-        ids[example_id] = index
+        try:
+            task = spec.cut(record, actions, where="actions")
+        except DataError as exc:
+            raise RecordError(index, str(exc)) from None
         seen.add(key)
         task.update(source_row=index, fingerprint=key)
         selected.append(task)

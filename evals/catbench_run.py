@@ -8,13 +8,14 @@ not in the dumps; they follow the layout with the instruction and answer request
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from common.errors import ConfigError
-from data_gen.procedures import catbench_prompt
-from data_gen.records import fingerprint, read_records
+from common.errors import ConfigError, DataError
+from data_gen.procedures import catbench_prompt, check_question
+from data_gen.records import fingerprint, locate, read_records
 from evals.metbench_run import MAX_LIMIT, status
 from rewards.catbench import score_responses
 
@@ -95,8 +96,6 @@ def question_id(index: int, question: dict) -> tuple[str, str]:
 
 def load_questions(spec: str) -> list[dict]:
     """Questions from a local file, or from a Hugging Face dataset id (split `test`)."""
-    from pathlib import Path
-
     if Path(spec).exists():
         rows = list(read_records(spec))
     else:
@@ -108,11 +107,12 @@ def load_questions(spec: str) -> list[dict]:
             raise ConfigError(f"cannot read questions {spec!r}: not a file, and {exc}") from None
     if not rows:
         raise ConfigError(f"{spec}: no questions")
-    required = ("title", "steps", "binary_question", "label", "step_pair_idx_asked_about")
-    for number, row in enumerate(rows, start=1):
-        missing = [k for k in required if k not in row]
-        if missing:
-            raise ConfigError(f"{spec}: question {number} lacks {', '.join(missing)}")
+    for index, row in enumerate(rows):
+        try:
+            check_question(row)
+        except DataError as exc:
+            where = locate(spec, index) if Path(spec).exists() else f"{spec} question {index + 1}"
+            raise DataError(f"{where}: {exc}") from None
     return rows
 
 

@@ -17,7 +17,7 @@ from tqdm import tqdm
 from common.errors import ConfigError, DataError
 from common.files import write_json
 from data_gen.domain import Domain, get_domain, task_messages
-from data_gen.records import normalise, read_records
+from data_gen.records import RecordError, locate, normalise, read_records
 from data_gen.tasks import select_examples
 from rewards.metbench import summarize
 
@@ -145,7 +145,13 @@ def plan(options: MetbenchOptions) -> list[Selection]:
             images = n if (n and "image" in options.modalities) else 0
             limit = options.limit_for(spec.name, n)
             records, where = source(spec, options.data, options.hub, options.seed, images, limit)
-            examples = select_examples(records, spec, limit, n)
+            try:
+                examples = select_examples(records, spec, limit, n)
+            except RecordError as exc:
+                if spec.name not in options.data:
+                    raise
+                path = options.data[spec.name]
+                raise DataError(f"{locate(path, exc.index)}: {exc.detail}") from None
             manifest = {
                 **where,
                 "split": "test",

@@ -91,7 +91,7 @@ def test_bad_data_fails_before_the_folder_is_written(tmp_path, tiny_model, capsy
     out = tmp_path / "run"
     argv = ["metbench", "run", "--model", str(tiny_model), "--domains", "shell", "--limit", "1"]
     assert evals_main([*argv, "--data", f"shell={bad}", "--output", str(out)]) == 2
-    _one_line_error(capsys, "test row 0", "lists")
+    _one_line_error(capsys, f"{bad}:1: actions", "list")
     assert not out.exists()
 
 

@@ -103,7 +103,7 @@ def test_unreadable_question_file_is_one_line_error(tmp_path, tiny_model):
         str(tmp_path / "o"),
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 2 and "lacks" in proc.stderr
+    assert proc.returncode == 2 and f"{bad}:1: steps: missing" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 

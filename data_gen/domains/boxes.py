@@ -23,7 +23,7 @@ from common.config import check_range
 from common.errors import ConfigError, DataError
 from data_gen.domain import ActionDomain
 from data_gen.prompts import numbered_prompt
-from data_gen.records import fingerprint
+from data_gen.records import fingerprint, record_int
 from rewards.metbench import after_last_final_answer
 from rewards.scorers import Scorer, final_line_answers
 from rewards.trace import step_score
@@ -186,6 +186,36 @@ def generate(config: BoxesConfig, split: str, seed: int, n: int, start: int = 0)
         yield record
 
 
+_PUT = re.compile(r"Put the (.+) into Box (\d+)\.")
+_MOVE = re.compile(r"Move the (.+) from Box (\d+) to Box (\d+)\.")
+_REMOVE = re.compile(r"Remove the (.+) from Box (\d+)\.")
+
+
+def apply(state: list[list[str]], action: str) -> None:
+    """Apply one operation sentence to `state` in place; ValueError if it cannot apply."""
+
+    def box(text: str) -> list[str]:
+        if int(text) >= len(state):
+            raise ValueError(f"there is no Box {text}")
+        return state[int(text)]
+
+    def take(objects: list[str], source: list[str], number: str) -> None:
+        for obj in objects:
+            if obj not in source:
+                raise ValueError(f"Box {number} holds no {obj}")
+            source.remove(obj)
+
+    if m := _PUT.fullmatch(action):
+        box(m[2]).append(m[1])
+    elif m := _MOVE.fullmatch(action):
+        take([m[1]], box(m[2]), m[2])
+        box(m[3]).append(m[1])
+    elif m := _REMOVE.fullmatch(action):
+        take(m[1].split(" and the "), box(m[2]), m[2])
+    else:
+        raise ValueError("not a put, move or remove operation")
+
+
 # --- scoring ---------------------------------------------------------------------------------
 
 _PUNCT = re.compile(r"[^\w\s]")
@@ -277,6 +307,7 @@ class BoxesDomain(ActionDomain):
     scorer = SCORER
     record_actions = 20
     row_fields = ("box", "n_ops_on_box")
+    record_fields = (*ActionDomain.record_fields, "box")
     tokenizer_records = 200
     actions_heading = "Here are the operations:"
 
@@ -316,6 +347,28 @@ class BoxesDomain(ActionDomain):
         if box is None or found is None:
             return None
         return f"FINAL ANSWER: Box {box} contains {found.group(1) or 'nothing'}."
+
+    def state_key(self, value: object, name: str) -> list[list[str]]:
+        if not (
+            isinstance(value, list)
+            and value
+            and all(isinstance(b, list) and all(isinstance(o, str) for o in b) for b in value)
+        ):
+            raise DataError(f"{name}: must be a list of boxes, each a list of object names")
+        return value
+
+    def replay(self, record: dict) -> Iterator[list[list[str]]]:
+        state = [list(b) for b in self.state_key(record["states"][0], "states[0]")]
+        if record["initial_state"] != describe(state):
+            raise DataError("initial_state: does not describe states[0]")
+        record_int(record["box"], "box", 0, len(state) - 1)
+        yield [list(b) for b in state]
+        for k, action in enumerate(record["actions"]):
+            try:
+                apply(state, action)
+            except ValueError as exc:
+                raise DataError(f"actions[{k}]: {action!r}: {exc}") from None
+            yield [list(b) for b in state]
 
     def cut(self, record: dict, n: int | None, where: str = "record") -> dict:
         if "box" not in record:

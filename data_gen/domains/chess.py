@@ -15,7 +15,7 @@ import chess.pgn
 from PIL import ImageDraw
 
 from common.config import check_range
-from common.errors import ConfigError
+from common.errors import ConfigError, DataError
 from data_gen.domain import ActionDomain
 from data_gen.images import GREEN, INK, RED, draw_text, new_canvas, png_bytes, text_size
 from rewards.scorers import chess_scorer
@@ -488,6 +488,37 @@ class ChessDomain(ActionDomain):
 
     def baseline_response(self, example: dict) -> str:
         return f"FINAL ANSWER: {example['initial_state']}"  # copy the start board
+
+    # A state is compared by its placement, side to move and castling rights (the first three
+    # FEN fields): the clocks and the en-passant field are written differently by different
+    # tools. A stored state that equals a replayed board's is a valid FEN.
+    @staticmethod
+    def _key(board: chess.Board) -> str:
+        return f"{board.board_fen()} {'wb'[not board.turn]} {board.castling_xfen()}"
+
+    def state_key(self, value: object, name: str) -> str:
+        if not isinstance(value, str):
+            raise DataError(f"{name}: {value!r} is not a FEN")
+        return " ".join(value.split()[:3])
+
+    def replay(self, record: dict) -> Iterator[str]:
+        fen = record["initial_state"]
+        try:
+            board = chess.Board(fen) if isinstance(fen, str) else None  # not Board(None)
+        except ValueError:
+            board = None
+        if board is None:
+            raise DataError(f"initial_state: {fen!r} is not a FEN")
+        yield self._key(board)
+        for k, uci in enumerate(record["actions"]):
+            try:
+                move = chess.Move.from_uci(uci)
+            except ValueError:
+                raise DataError(f"actions[{k}]: {uci!r} is not a UCI move") from None
+            if not board.is_legal(move):
+                raise DataError(f"actions[{k}]: {uci} is not legal after actions[:{k}]")
+            board.push(move)
+            yield self._key(board)
 
 
 DOMAIN = ChessDomain()

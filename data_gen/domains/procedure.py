@@ -15,8 +15,15 @@ from dataclasses import dataclass, field
 from common.errors import ConfigError
 from data_gen.domain import Domain
 from data_gen.domains.minecraft.domain import MinecraftConfig
-from data_gen.procedures import catbench_prompt, questions
+from data_gen.procedures import (
+    QUESTION_FIELDS,
+    asked_order,
+    catbench_prompt,
+    check_question,
+    questions,
+)
 from data_gen.records import fingerprint
+from rewards.catbench import direction
 from rewards.scorers import CATBENCH
 from rewards.trace import step_score
 
@@ -55,9 +62,8 @@ _STEP = re.compile(r"^Step (\d{1,3}): (.+)$", re.MULTILINE)
 
 def asked_steps(row: dict) -> list[tuple[int, str]]:
     """(number, text) of the steps the question names, in the question's order."""
-    i, j = row["step_pair_idx_asked_about"]
-    order = (j, i) if row.get("direction") == "after" else (i, j)
-    return [(k + 1, row["steps"][k]) for k in order]
+    x, y, _ = asked_order(*row["step_pair_idx_asked_about"], direction(row))
+    return [(k, row["steps"][k - 1]) for k in (x, y)]
 
 
 def write_trace(task: dict) -> str:
@@ -84,6 +90,10 @@ class ProcedureDomain(Domain):
     paper_style = "A"
     row_fields = ("label", "steps", "step_pair_idx_asked_about", "direction")
     tokenizer_records = 60
+    record_fields = QUESTION_FIELDS
+
+    def check_record(self, record: dict) -> None:
+        check_question(record)
 
     generate = staticmethod(generate)
 

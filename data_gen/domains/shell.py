@@ -11,9 +11,10 @@ from functools import lru_cache
 from PIL import ImageDraw
 
 from common.config import check_range
-from common.errors import ConfigError
+from common.errors import ConfigError, DataError
 from data_gen.domain import ActionDomain
 from data_gen.images import GREEN, INK, draw_text, new_canvas, png_bytes, text_size
+from data_gen.records import record_int
 from rewards.scorers import choice_scorer
 from rewards.trace import step_score
 
@@ -204,6 +205,21 @@ class ShellDomain(ActionDomain):
 
     def baseline_response(self, example: dict) -> str:
         return f"FINAL ANSWER: {example['initial_state']}"  # the ball never moved
+
+    def replay(self, record: dict) -> Iterator[int]:
+        n_shells = record_int(record.get("n_shells", 3), "n_shells", 2, 9)
+        ball = record_int(record["initial_state"], "initial_state", 1, n_shells)
+        yield ball
+        for k, action in enumerate(record["actions"]):
+            try:
+                a, b = parse_swap(action, n_shells)
+            except ConfigError as exc:
+                raise DataError(f"actions[{k}]: {exc}") from None
+            ball = b if ball == a else a if ball == b else ball
+            yield ball
+
+    def state_key(self, value: object, name: str) -> object:
+        return record_int(value, name, 1, 9)
 
 
 DOMAIN = ShellDomain()

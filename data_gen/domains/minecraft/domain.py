@@ -22,10 +22,11 @@ from data_gen.domain import Domain
 from data_gen.domains.minecraft import formats, mclog, questions
 from data_gen.domains.minecraft.sim import GOALS
 from data_gen.prompts import image_part, numbered_prompt
-from data_gen.records import fingerprint, write_records
+from data_gen.records import fingerprint, record_int, write_records
 from rewards.scorers import choice_scorer
 
 NAME = "minecraft"
+CANDIDATES = 4  # MET-Bench's next-state questions are 4-way
 GOAL_CHOICES = (*GOALS, "diamond")
 
 
@@ -181,7 +182,7 @@ def _questions(args: argparse.Namespace) -> str:
 class MinecraftDomain(Domain):
     name = NAME
     config_cls = MinecraftConfig
-    scorer = choice_scorer(lambda row: 4)
+    scorer = choice_scorer(lambda row: CANDIDATES)
     has_actions = False
     paper_style = "chain-of-thought"
     hub = ("vanyacohen/MET-Bench-Minecraft", "26a94db00630b8ba25f2b23e0db21feffe1f602a")
@@ -191,6 +192,34 @@ class MinecraftDomain(Domain):
     generate = staticmethod(generate)
     messages = staticmethod(messages)
     training_prompt = staticmethod(training_prompt)
+
+    record_fields = ("initial_state", "action", "candidate_states", "correct_choice")
+
+    def check_record(self, record: dict) -> None:
+        """The official row's shape: JSON-object states, a text action, 4 distinct candidates
+        and a 1-based answer. The real rows' state contents are not published, so the
+        candidates are not replayed."""
+        super().check_record(record)
+
+        def state(value: object, name: str) -> dict:
+            try:
+                parsed = json.loads(value) if isinstance(value, str) else None
+            except ValueError:
+                parsed = None
+            if not isinstance(parsed, dict):
+                raise DataError(f"{name}: must be a JSON object as text")
+            return parsed
+
+        state(record["initial_state"], "initial_state")
+        if not isinstance(record["action"], str) or not record["action"].strip():
+            raise DataError("action: must be a non-empty text")
+        candidates = record["candidate_states"]
+        if not isinstance(candidates, list) or len(candidates) != CANDIDATES:
+            raise DataError(f"candidate_states: must be a list of {CANDIDATES} states")
+        parsed = [state(c, f"candidate_states[{k}]") for k, c in enumerate(candidates)]
+        if any(parsed.index(p) != k for k, p in enumerate(parsed)):
+            raise DataError("candidate_states: two candidates are the same state")
+        record_int(record["correct_choice"], "correct_choice", 1, CANDIDATES)
 
     def fingerprint(self, record: dict, n: int | None = None) -> str:
         """Official fingerprint of a Minecraft row: the parsed state, action and candidates."""
