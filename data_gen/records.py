@@ -47,6 +47,26 @@ def locate(path: str | os.PathLike, index: int) -> str:
     return f"{path} row {index}"
 
 
+def content_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes, or of a folder's files (relative names and bytes, in name
+    order): what a run stores to know its input has not changed."""
+    path = Path(path)
+    if not path.exists():
+        raise DataError(f"no such file or folder: {path}")
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    digest = hashlib.sha256()
+    try:
+        for file in files:
+            if path.is_dir():
+                digest.update(str(file.relative_to(path)).encode() + b"\0")
+            with file.open("rb") as handle:
+                for block in iter(lambda: handle.read(1 << 20), b""):
+                    digest.update(block)
+    except OSError as exc:
+        raise DataError(f"{path}: {exc.strerror}") from None
+    return digest.hexdigest()
+
+
 def record_int(value: Any, name: str, low: int, high: int) -> int:
     """`value` as a record field that must be an integer in low..high (not a bool)."""
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:

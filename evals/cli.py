@@ -11,17 +11,23 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from common.cli import OneLineParser, exit_on_signals
 from common.errors import ConfigError, DataError
-from data_gen.records import read_records, write_records
+from data_gen.records import locate, read_records, write_records
 from rewards import catbench, metbench
 
 
-def _last_per_example(rows) -> list[dict]:
+def _last_per_example(path: str) -> list[dict]:
+    """The last row per example_id, as the official scorer keeps (its resume appends retries
+    after the failed rows); a row without an id is an error naming its line."""
     latest: dict[str, dict] = {}
-    for row in rows:
-        latest[row["example_id"]] = row
+    for index, row in enumerate(read_records(path)):
+        example_id = row.get("example_id")
+        if not isinstance(example_id, str):
+            raise DataError(f"{locate(path, index)}: example_id: missing or not a text")
+        latest[example_id] = row
     return list(latest.values())
 
 
@@ -29,7 +35,7 @@ def metbench_score(args: argparse.Namespace) -> int:
     from data_gen.domain import get_domain
     from evals.metbench_run import summarize_task
 
-    rows = _last_per_example(read_records(args.file))
+    rows = _last_per_example(args.file)
     if not rows:
         raise DataError(f"{args.file}: no rows to score")
     names = sorted({str(r.get("domain")) for r in rows})
@@ -174,12 +180,16 @@ def _options(cls: type, args: argparse.Namespace):
     return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
 
 
-def _run(args: argparse.Namespace, runner, options) -> int:
-    from evals.rundir import RunDir, code_sha256
+def _run(args: argparse.Namespace, runner, options, inputs: Sequence[str]) -> int:
+    """Run a benchmark into `args.output`; its local input files and folders are hashed
+    into the run's config, so `--resume` refuses an input that changed."""
+    from data_gen.records import content_sha256
+    from evals.rundir import INPUTS, RunDir, code_sha256
 
     _check_backend_options(args)
     config = {k: v for k, v in vars(args).items() if k not in _NOT_CONFIG}
     config["code_sha256"] = code_sha256()
+    config[INPUTS] = {path: content_sha256(path) for path in inputs}
     with RunDir(args.output) as rundir:
         rundir.check_config(config, args.resume)
         try:
@@ -201,7 +211,7 @@ def metbench_run(args: argparse.Namespace) -> int:
         data[domain] = path
     args.data = data
     args.needs_images = "image" in args.modalities
-    return _run(args, runner.run, _options(runner.MetbenchOptions, args))
+    return _run(args, runner.run, _options(runner.MetbenchOptions, args), list(data.values()))
 
 
 def catbench_run(args: argparse.Namespace) -> int:
@@ -209,7 +219,8 @@ def catbench_run(args: argparse.Namespace) -> int:
 
     if args.nl and args.setting != "A+E":
         raise ConfigError("--nl is a variant of the A+E setting")
-    return _run(args, runner.run, _options(runner.CatbenchOptions, args))
+    local = [args.questions] if Path(args.questions).exists() else []  # else a hub id
+    return _run(args, runner.run, _options(runner.CatbenchOptions, args), local)
 
 
 def report(args: argparse.Namespace) -> int:

@@ -24,6 +24,7 @@ CONTROL_DIR = "sft-control"
 # The training seconds a run folder (or its control) had spent at each eval and check
 # (written by `train.compute`).
 COMPUTE_FILE = "compute.json"
+INPUTS = "input_sha256"  # config key: path -> content hash of each local input
 
 
 def compute_points(folder: str | Path) -> list[dict]:
@@ -98,6 +99,13 @@ class RunDir:
             if not resume:
                 raise ConfigError(f"{self.path} already holds a run; use a new folder or --resume")
             changed = config_changes(stored, config, ["code_sha256"])
+            if changed == [INPUTS]:
+                inputs = stored.get(INPUTS) or {}
+                names = [k for k in config[INPUTS] if inputs.get(k) != config[INPUTS][k]]
+                raise ConfigError(
+                    f"--resume: {', '.join(names)} changed since the run started; "
+                    "restore it or start a new --output"
+                )
             if changed:
                 raise ConfigError(
                     f"--resume with a changed configuration ({', '.join(changed)}); "

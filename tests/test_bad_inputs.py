@@ -103,6 +103,14 @@ def test_non_utf8_input_names_the_file_and_line(tmp_path, capsys):
     _one_line_error(capsys, "rows.jsonl:2", "UTF-8")
 
 
+def test_a_scored_row_without_an_example_id_names_its_line(tmp_path, capsys):
+    path = tmp_path / "rows.jsonl"
+    row = {"domain": "shell", "example_id": "a", "target": 1, "response": "FINAL ANSWER: 1"}
+    path.write_text(json.dumps(row) + "\n\n" + json.dumps({**row, "example_id": 3}) + "\n")
+    assert evals_main(["metbench", "score", str(path)]) == 2
+    _one_line_error(capsys, "rows.jsonl:3: example_id")
+
+
 def test_wrong_json_types_in_a_record_are_one_line_errors(tmp_path, capsys):
     from data_gen.cli import main as data_gen_main
 

@@ -200,7 +200,9 @@ def test_resume_rules(tiny_model, tmp_path, setup, argv_extra, message):
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
-def test_resume_refuses_rows_scored_on_a_replaced_data_file(tiny_model, tmp_path):
+def test_resume_reproduces_the_run_on_the_same_data_and_refuses_a_changed_file(
+    tiny_model, tmp_path
+):
     data, out = tmp_path / "shell.jsonl", tmp_path / "r"
 
     def write(seed: int) -> None:
@@ -213,12 +215,36 @@ def test_resume_refuses_rows_scored_on_a_replaced_data_file(tiny_model, tmp_path
     args += ["--output", str(out)]
     write(0)
     evals(*args)
-    rows = (out / "shell-text.jsonl").read_bytes()
+    rows_file = out / "shell-text.jsonl"
+    rows = rows_file.read_bytes()
+    summary = json.loads((out / "summary.json").read_text())
+    # as if killed after two rows, with a write cut short: the same data resumes to the same run
+    rows_file.write_bytes(b"".join(rows.splitlines(keepends=True)[:2]) + b'{"domain": "sh')
+    (out / "summary.json").unlink()
+    evals(*args, "--resume")
+    assert rows_file.read_bytes() == rows
+    assert json.loads((out / "summary.json").read_text()) == summary
+    rescored = json.loads(evals("metbench", "score", str(rows_file)).stdout)
+    assert {k: v for k, v in summary["shell/text"].items() if k in rescored} == rescored
     write(1)  # the same path and the same example ids, other examples
     proc = evals(*args, "--resume", check=False)
-    assert proc.returncode == 2 and "the data changed since" in proc.stderr
+    assert proc.returncode == 2 and f"{data} changed since the run started" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
-    assert (out / "shell-text.jsonl").read_bytes() == rows  # nothing rewritten
+    assert rows_file.read_bytes() == rows  # nothing rewritten
+
+
+def test_resume_refuses_rows_whose_input_is_not_in_the_selection(tiny_model, tmp_path):
+    # generated data: what a generator change between the two runs would leave behind
+    out = tmp_path / "r"
+    args = ["metbench", "run", "--model", str(tiny_model), "--domains", "shell", "--limit", "3"]
+    args += ["--actions", "3", "--max-tokens", "8", "--output", str(out)]
+    evals(*args)
+    rows_file = out / "shell-text.jsonl"
+    rows = [json.loads(line) for line in rows_file.read_text().splitlines()]
+    rows[1]["fingerprint"] = "0" * 64
+    rows_file.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    proc = evals(*args, "--resume", check=False)
+    assert proc.returncode == 2 and "not in this selection" in proc.stderr, proc.stderr
 
 
 def test_repeated_example_ids_are_an_error_naming_the_row():
