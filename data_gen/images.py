@@ -11,6 +11,8 @@ from functools import lru_cache
 
 from PIL import Image, ImageDraw
 
+from common.errors import DataError
+
 RGB = tuple[int, int, int]
 
 GREEN: RGB = (0, 200, 0)
@@ -71,6 +73,43 @@ def image_bytes(url: str) -> bytes:
     if not url.startswith(DATA_URL):
         raise ValueError(f"not a PNG data URL: {url[:40]!r}")
     return base64.b64decode(url[len(DATA_URL) :])
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+# What Pillow raises on bytes it cannot read: unknown formats, truncated or corrupt data.
+_UNREADABLE = (OSError, ValueError, TypeError, SyntaxError, Image.DecompressionBombError)
+
+
+def as_png(data: bytes, where: str) -> bytes:
+    """PNG bytes of an image in any format Pillow reads (JPEG, WebP, ...); PNG passes through
+    unchanged. Anything else is a DataError naming `where`."""
+    if data.startswith(PNG_SIGNATURE):
+        return data
+    try:
+        with Image.open(io.BytesIO(data)) as image:
+            return png_bytes(image.convert("RGB"))
+    except _UNREADABLE:
+        raise DataError(
+            f"{where}: not an image (PNG, JPEG or another format Pillow reads)"
+        ) from None
+
+
+def check_decodes(example: dict) -> None:
+    """Every image of a task (its `image_*` fields) decodes in full; a DataError names the
+    example and the field, `image_actions[3]` for the fourth action's."""
+    for key, value in example.items():
+        if not key.startswith("image_") or value is None:
+            continue
+        many = isinstance(value, list)
+        for k, png in enumerate(value if many else [value]):
+            try:
+                with Image.open(io.BytesIO(png)) as image:
+                    image.load()
+            except _UNREADABLE:
+                name = f"{key}[{k}]" if many else key
+                raise DataError(
+                    f"{example.get('example_id')}: {name}: not a readable image"
+                ) from None
 
 
 @lru_cache(maxsize=1024)

@@ -8,9 +8,11 @@ as in the official MET-Bench files.
 from __future__ import annotations
 
 import base64
+import binascii
 import hashlib
 import json
 import os
+import re
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
@@ -86,27 +88,42 @@ def _to_json_image(value: Any) -> Any:
     return value
 
 
+_ANY_DATA_URL = re.compile(r"data:image/[\w.+-]+;base64,")
+
+
 def _to_bytes(value: Any, where: str) -> Any:
+    """PNG bytes of an image field's value (an image in another format is converted)."""
+    from data_gen.images import as_png
+
     if isinstance(value, list):
-        return [_to_bytes(v, where) for v in value]
-    if isinstance(value, str) and value.startswith(DATA_URL):
-        return base64.b64decode(value[len(DATA_URL) :])
+        return [_to_bytes(v, f"{where}[{k}]") for k, v in enumerate(value)]
+    if isinstance(value, (bytes, bytearray)):
+        return as_png(bytes(value), where)
+    if isinstance(value, str):
+        found = _ANY_DATA_URL.match(value)
+        if found is None:
+            raise DataError(f"{where}: text that is not an image data URL (data:image/...;base64,)")
+        try:
+            return as_png(base64.b64decode(value[found.end() :], validate=True), where)
+        except binascii.Error:
+            raise DataError(f"{where}: the image data URL is not valid base64") from None
     if isinstance(value, dict):
         if value.get("bytes") is not None:
-            return bytes(value["bytes"])
+            return as_png(bytes(value["bytes"]), where)
         if value.get("path"):
             try:
-                return Path(value["path"]).read_bytes()
+                return as_png(Path(value["path"]).read_bytes(), where)
             except OSError as exc:
                 raise DataError(f"{where}: cannot read image {value['path']}: {exc}") from None
-    return value
+    raise DataError(f"{where}: not an image (bytes, a data URL or a {{bytes, path}} struct)")
 
 
 def normalise(record: dict, where: str = "record") -> dict:
-    """Images as bytes, whatever file format the record came from."""
+    """Images as PNG bytes, whatever file format the record came from (an image in another
+    format Pillow reads is converted; a value that is not an image is a DataError)."""
     for key, value in record.items():
         if _is_image_field(key) and value is not None:
-            record[key] = _to_bytes(value, where)
+            record[key] = _to_bytes(value, f"{where}: {key}")
     return record
 
 

@@ -17,6 +17,7 @@ from tqdm import tqdm
 from common.errors import ConfigError, DataError
 from common.files import write_json
 from data_gen.domain import Domain, get_domain, task_messages
+from data_gen.images import check_decodes
 from data_gen.records import RecordError, locate, normalise, read_records
 from data_gen.tasks import select_examples
 from rewards.metbench import summarize
@@ -130,6 +131,11 @@ def source(
             raise ConfigError(f"{spec.name} has no hub dataset; use --data or the generated split")
         repo, revision = spec.hub
         return _hub(spec), {"dataset": repo, "revision": revision}
+    if images and not spec.takes("images"):
+        raise ConfigError(
+            f"{spec.name}'s generator renders no images; an image run needs --data with a file "
+            "that holds them, or a domain that renders them"
+        )
     description = {"dataset": f"generated:{spec.name}", "revision": f"seed={seed}"}
     return _generated(spec, seed, images, max(10_000, 50 * limit)), description
 
@@ -142,7 +148,7 @@ def plan(options: MetbenchOptions) -> list[Selection]:
         spec = get_domain(name)
         for n in counts if spec.has_actions else [None]:
             suffix = "" if n is None or len(counts) == 1 else f"@{n}"
-            images = n if (n and "image" in options.modalities) else 0
+            images = (n or 1) if "image" in options.modalities else 0
             limit = options.limit_for(spec.name, n)
             records, where = source(spec, options.data, options.hub, options.seed, images, limit)
             try:
@@ -172,9 +178,10 @@ def held_out_fingerprints(options: MetbenchOptions) -> set[str]:
 def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
     """Select every domain's examples first (bad input fails before the model loads)."""
     selections = plan(options)
-    if options.resume:
-        for selection in selections:
-            for modality in options.modalities:
+    for selection in selections:
+        for modality in options.modalities:
+            check_prompts(selection, modality, _style(options, selection.domain))
+            if options.resume:
                 check_resumed(rundir, selection, _rows_name(selection, modality))
     backend = make_backend()
     floor = getattr(backend, "max_tokens", None)
@@ -189,6 +196,19 @@ def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
         for modality in options.modalities:
             failed |= _run_one(options, backend, rundir, selection, modality)
     return 1 if failed else 0
+
+
+def _style(options: MetbenchOptions, spec: Domain) -> str:
+    return spec.paper_style if options.prompt == "paper" else options.prompt
+
+
+def check_prompts(selection: Selection, modality: str, style: str) -> None:
+    """Every prompt of a selection can be built, and every image in it decodes, before any
+    request or generation (and before the run folder is written)."""
+    for example in selection.examples:
+        task_messages(example, selection.domain, modality, style)
+        if modality == "image":
+            check_decodes(example)
 
 
 def _rows_name(selection: Selection, modality: str) -> str:
@@ -229,7 +249,7 @@ def _run_one(
     options: MetbenchOptions, backend: Any, rundir: Any, selection: Selection, modality: str
 ) -> bool:
     spec, n, examples = selection.domain, selection.actions, selection.examples
-    style = spec.paper_style if options.prompt == "paper" else options.prompt
+    style = _style(options, spec)
     name = _rows_name(selection, modality)
     previous = rundir.compact(name) if options.resume else {}
     pending = [e for e in examples if e["example_id"] not in previous]
