@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from common.errors import ConfigError, DataError
+from common.files import OUTPUT_MARKER
 from evals import models
 from evals.cli import main as evals_main
 
@@ -164,6 +165,32 @@ def test_a_converted_model_is_reused_not_converted_again(cache, tiny_gguf, monke
     monkeypatch.setattr(models, "_convert", fail)
     assert models.resolve_model(f"gguf:{path}") == first
     assert (Path(first) / "model.safetensors").stat().st_mtime_ns == stamp
+
+
+def test_a_damaged_cached_conversion_is_converted_again(cache, tiny_gguf, capsys):
+    path, _ = tiny_gguf
+    folder = Path(models.resolve_model(f"gguf:{path}"))
+    weights = folder / "model.safetensors"
+    whole = weights.read_bytes()
+    weights.write_bytes(whole[: len(whole) // 2])  # a disk that filled up, a copy cut short
+    assert models.resolve_model(f"gguf:{path}") == str(folder)
+    assert "model.safetensors is damaged; converting again" in capsys.readouterr().err
+    assert weights.read_bytes() == whole
+    source = json.loads((folder / "source.json").read_text())
+    assert source["files"]["model.safetensors"] == len(whole)
+
+
+def test_a_cache_folder_no_conversion_wrote_is_refused_at_once(cache, tiny_gguf, monkeypatch):
+    path, _ = tiny_gguf
+    folder = Path(models.resolve_model(f"gguf:{path}"))
+    (folder / OUTPUT_MARKER).unlink()  # now it reads as someone else's folder
+
+    def fail(*args):
+        raise AssertionError("converted before refusing")
+
+    monkeypatch.setattr(models, "_convert", fail)
+    with pytest.raises(ConfigError, match=rf"model cache folder {folder} .*\(rm -r {folder}\)"):
+        models.resolve_model(f"gguf:{path}")
 
 
 def test_a_changed_gguf_file_gets_its_own_conversion(cache, tmp_path):
