@@ -138,9 +138,21 @@ def stream(
     block: int = 1,
     one_domain: bool = False,
 ) -> Iterator[dict]:
-    """Endless GRPO rows; N comes from `counts()` at the time each row is drawn. With several
-    modalities, each run of `block` rows (the prompts of one generation batch) shares one:
-    TRL's GRPOTrainer cannot process a batch that mixes prompts with and without images.
+    """Endless GRPO rows (`grpo_tasks`, as `TaskPool.grpo_row` writes them)."""
+    for task in grpo_tasks(pool, counts, seed, block, one_domain):
+        yield pool.grpo_row(task)
+
+
+def grpo_tasks(
+    pool: TaskPool,
+    counts: Callable[[], ActionCounts],
+    seed: int,
+    block: int = 1,
+    one_domain: bool = False,
+) -> Iterator[dict]:
+    """Endless GRPO tasks; N comes from `counts()` at the time each task is drawn. With
+    several modalities, each run of `block` tasks (the prompts of one generation batch) shares
+    one: TRL's GRPOTrainer cannot process a batch that mixes prompts with and without images.
     With `one_domain`, each block also shares one domain (drawn by weight), so a batch of
     short answers does not decode as long as another domain's traces."""
     i = 0
@@ -152,7 +164,7 @@ def stream(
             if one_domain
             else None
         )
-        yield pool.grpo_row(pool.task(rng, counts(), modality, source))
+        yield pool.task(rng, counts(), modality, source)
         i += 1
 
 

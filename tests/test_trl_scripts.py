@@ -1,0 +1,132 @@
+"""TRL's own scripts as clients: an exported dataset trains with `trl sft` and `trl grpo` (the
+project's rewards by dotted path), the LoRA weights change, and bad input is one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from data_gen.records import read_records
+from train.config import load_config
+from train.export import FILE, export, main
+
+ROOT = Path(__file__).resolve().parent.parent
+TRL = str(Path(sys.executable).parent / "trl")
+CONFIG = """
+model: {name: embedded}
+data: {tasks: [{domain: shell}], records: 400}
+grpo: {actions: "1"}
+eval: {domains: [shell], actions: [10], limit: 20}
+"""
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("export")
+    (folder / "c.yaml").write_text(CONFIG)
+    assert main(["--config", str(folder / "c.yaml"), "--n", "256", "--out", str(folder / "d")]) == 0
+    return folder / "d"
+
+
+def _trl(*args: str, script: bool = False) -> subprocess.CompletedProcess:
+    """`trl <command> ...`, or with `script` the training script it launches in a subprocess
+    (`python -m trl.scripts.<command>`), whose exit status and stderr are the script's own."""
+    command = [sys.executable, "-m", f"trl.scripts.{args[0]}"] if script else [TRL, args[0]]
+    return subprocess.run(
+        [*command, *args[1:]], cwd=ROOT, capture_output=True, text=True, timeout=900, check=False
+    )
+
+
+def test_the_export_holds_what_the_rewards_read_and_no_held_out_input(exported, tmp_path):
+    from data_gen.domain import scorer_for
+    from rewards.functions import reward_func
+
+    rows = list(read_records(exported / FILE))
+    assert len(rows) == 256 and {"prompt", "domain", "target", "meta", "completion"} <= set(rows[0])
+    cfg = load_config_text(tmp_path, CONFIG)
+    again = export(cfg, 256, tmp_path / "again")
+    assert list(read_records(again)) == rows  # the same seed, the same rows
+    # the oracle completion earns every reward in full
+    columns = {k: [r[k] for r in rows] for k in ("domain", "target", "meta")}
+    for name in ("correctness", "trace", "format"):
+        scores = reward_func(name, scorer_for)(None, [r["completion"] for r in rows], **columns)
+        assert scores == [1.0] * len(rows), name
+
+
+def load_config_text(folder: Path, text: str):
+    path = folder / "c.yaml"
+    path.write_text(text)
+    return load_config(path)
+
+
+def test_trl_sft_then_trl_grpo_with_the_rewards_by_dotted_path(exported, tiny_model, tmp_path):
+    from safetensors.torch import load_file
+
+    sft = tmp_path / "sft"
+    proc = _trl(
+        "sft",
+        "--config", str(ROOT / "configs" / "trl" / "sft-shell.yaml"),
+        "--model_name_or_path", str(tiny_model),
+        "--dataset_name", str(exported),
+        "--output_dir", str(sft),
+        "--max_steps", "300",  # about 15 s: enough for answers that are sometimes right
+        "--learning_rate", "5e-3",
+        "--per_device_train_batch_size", "16",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = tmp_path / "grpo"
+    proc = _trl(
+        "grpo",
+        "--config", str(ROOT / "configs" / "trl" / "grpo-shell.yaml"),
+        "--model_name_or_path", str(sft),
+        "--dataset_name", str(exported),
+        "--output_dir", str(out),
+        "--max_steps", "2",
+        "--per_device_train_batch_size", "16",
+        "--num_generations", "8",
+        "--max_completion_length", "24",
+        "--num_iterations", "1",
+        "--save_steps", "1000",
+        "--learning_rate", "1e-2",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lora_b = {
+        k: v for k, v in load_file(out / "adapter_model.safetensors").items() if "lora_B" in k
+    }
+    assert lora_b and any(v.abs().sum() > 0 for v in lora_b.values())  # B starts at zero
+
+
+def test_a_dataset_without_the_reward_columns_stops_in_one_line(exported, tiny_model, tmp_path):
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    rows = [{"prompt": r["prompt"]} for r in read_records(exported / FILE)][:32]
+    (bare / FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    proc = _trl(
+        "grpo",
+        "--config", str(ROOT / "configs" / "trl" / "grpo-shell.yaml"),
+        "--model_name_or_path", str(tiny_model),
+        "--dataset_name", str(bare),
+        "--output_dir", str(tmp_path / "o"),
+        "--max_steps", "1",
+        "--per_device_train_batch_size", "8",
+        "--num_generations", "8",
+        "--max_completion_length", "8",
+        script=True,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    assert "Traceback" not in proc.stderr
+    assert "the dataset has no domain, target column; write it with python -m train.export" in (
+        proc.stderr
+    )
+
+
+def test_bad_export_options_are_one_line_errors(tmp_path, capsys):
+    assert main(["--config", str(tmp_path / "missing.yaml"), "--n", "4", "--out", "x"]) == 2
+    assert main(["--config", str(ROOT / "configs" / "smoke-image.yaml"), "--n", "4", "--out", "x"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("error:") for line in err), err
+    assert "python -m train" in err[1]

@@ -1,0 +1,82 @@
+"""Training rows for TRL's own scripts: `python -m train.export --config C --n N --out DIR`
+writes `DIR/train.jsonl`, one row per task, drawn as `python -m train` draws its GRPO prompts
+(the config's domains and weights, `grpo.actions`, `data.seed`; held-out test inputs never
+appear). The columns are what the project's reward functions read (`prompt`, `domain`,
+`target`, `meta`) and the oracle trace (`completion`), so `load_dataset(DIR)` feeds both
+
+  trl sft  --model_name_or_path M --dataset_name DIR ...                   (a warm start)
+  trl grpo --config configs/trl/grpo-shell.yaml --model_name_or_path M   (rewards by path)
+
+with the rewards named by dotted path (`train.trl_rewards.correctness`, ...).
+"""
+
+from __future__ import annotations
+
+import itertools
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from tqdm import tqdm
+
+from common.cli import OneLineParser
+from common.config import check_range
+from common.errors import ConfigError, DataError
+from train.config import TrainConfig, load_config
+
+FILE = "train.jsonl"  # `load_dataset(DIR)` reads it as the split "train"
+
+
+def export(cfg: TrainConfig, n: int, out: str | Path, chat: bool = False) -> Path:
+    """Write n GRPO rows of a config (with their oracle traces) to OUT/train.jsonl."""
+    from data_gen.domain import get_domain
+    from data_gen.records import write_records
+    from data_gen.tasks import ActionCounts
+    from evals.metbench_run import held_out_fingerprints
+    from train.data import TaskPool, grpo_tasks
+    from train.stages import max_actions
+
+    check_range("--n", n, 1, 10_000_000)
+    if "image" in cfg.data.modalities:
+        raise ConfigError("export writes text prompts; train on images with python -m train")
+    held_out = held_out_fingerprints(cfg.eval.metbench_options())
+    pool = TaskPool(cfg.data, max_actions(cfg), held_out, chat)
+    counts = ActionCounts.parse(cfg.grpo.actions)
+    tasks = itertools.islice(grpo_tasks(pool, lambda: counts, cfg.data.seed), n)
+    path = Path(out) / FILE
+
+    def rows():
+        for task in tqdm(tasks, total=n, desc="export", unit="row", disable=None):
+            row = pool.grpo_row(task)
+            trace = get_domain(task["domain"]).write_trace(task)
+            row["completion"] = [{"role": "assistant", "content": trace}] if chat else trace
+            yield row
+
+    write_records(rows(), path)
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = OneLineParser(prog="python -m train.export", description=__doc__)
+    parser.add_argument("--config", required=True, help="a YAML file under configs/")
+    parser.add_argument("--n", type=int, required=True, help="number of rows")
+    parser.add_argument("--out", required=True, help="output folder (holds train.jsonl)")
+    parser.add_argument("--seed", type=int, default=None, help="overrides data.seed")
+    parser.add_argument(
+        "--chat", action="store_true", help="prompts and completions as chat messages"
+    )
+    args = parser.parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+        if args.seed is not None:
+            cfg.data.seed = args.seed
+        path = export(cfg, args.n, args.out, args.chat)
+    except (ConfigError, DataError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.n} rows to {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

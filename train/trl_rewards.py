@@ -1,0 +1,40 @@
+"""The project's reward functions by dotted path, for TRL's own GRPO script:
+
+  trl grpo ... --reward_funcs train.trl_rewards.correctness train.trl_rewards.trace
+
+Each name in `rewards.functions.REWARDS` is a module attribute here, scoring a row with its
+domain's scorer (the `domain` column of a `python -m train.export` dataset). A dataset without
+the columns every reward reads stops the run in one line naming the fix.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from data_gen.domain import scorer_for
+from rewards.functions import REWARDS, RewardFunc, reward_func
+
+NEEDED = ("domain", "target")  # the scorer is the row's domain's; it compares with the target
+
+
+def _checked(name: str) -> RewardFunc:
+    func = reward_func(name, scorer_for)
+
+    def reward(prompts: Sequence | None = None, completions: Sequence | None = None, **columns):
+        missing = [c for c in NEEDED if c not in columns]
+        if missing:
+            print(
+                f"error: reward {name}: the dataset has no {', '.join(missing)} column; "
+                "write it with python -m train.export",
+                file=sys.stderr,
+            )
+            raise SystemExit(2)  # inside TRL's loop: one line, not a traceback
+        return func(prompts, completions, **columns)
+
+    reward.__name__ = reward.__qualname__ = name
+    return reward
+
+
+globals().update({name: _checked(name) for name in REWARDS})
+__all__ = list(REWARDS)
