@@ -57,3 +57,17 @@ def test_one_domain_batches_give_each_generation_batch_one_domain():
     assert all(len(set(block)) == 1 for block in grouped)
     assert {block[0] for block in grouped} == {"shell", "boxes"}
     assert any(len(set(block)) > 1 for block in domains(False))  # the default mixes
+
+
+def test_two_sources_of_one_domain_keep_their_own_options():
+    cfg = DataSection(
+        tasks=[
+            TaskSource(domain="boxes", options={"boxes": 3}),
+            TaskSource(domain="boxes", options={"boxes": 7}),
+        ],
+        records=50,
+    )
+    pool = TaskPool(cfg, 5, set())
+    for idx in range(10):  # the same record index in each source
+        assert len(pool.record(0, idx)["states"][0]) == 3
+        assert len(pool.record(1, idx)["states"][0]) == 7

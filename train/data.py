@@ -36,11 +36,11 @@ class TaskPool:
                 options.setdefault("images", options["actions"])
             self.sources.append((spec, spec.config(**options), task.weight))
         self.weights = [w for _, _, w in self.sources]
-        self.cache: dict[tuple[str, int], dict] = {}
+        self.cache: dict[tuple[int, int], dict] = {}  # (source, record index) -> record
 
     def record(self, source_index: int, idx: int) -> dict:
         spec, config, _ = self.sources[source_index]
-        key = (spec.name, idx)
+        key = (source_index, idx)  # two sources of one domain may differ in options
         if key not in self.cache:
             self.cache[key] = next(spec.generate(config, "train", self.cfg.seed, 1, idx))
         return self.cache[key]
