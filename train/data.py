@@ -137,24 +137,14 @@ def stream(
     seed: int,
     block: int = 1,
     one_domain: bool = False,
+    tasks: bool = False,
 ) -> Iterator[dict]:
-    """Endless GRPO rows (`grpo_tasks`, as `TaskPool.grpo_row` writes them)."""
-    for task in grpo_tasks(pool, counts, seed, block, one_domain):
-        yield pool.grpo_row(task)
-
-
-def grpo_tasks(
-    pool: TaskPool,
-    counts: Callable[[], ActionCounts],
-    seed: int,
-    block: int = 1,
-    one_domain: bool = False,
-) -> Iterator[dict]:
-    """Endless GRPO tasks; N comes from `counts()` at the time each task is drawn. With
-    several modalities, each run of `block` tasks (the prompts of one generation batch) shares
-    one: TRL's GRPOTrainer cannot process a batch that mixes prompts with and without images.
-    With `one_domain`, each block also shares one domain (drawn by weight), so a batch of
-    short answers does not decode as long as another domain's traces."""
+    """Endless GRPO rows (`TaskPool.grpo_row`), or with `tasks` the tasks they are made from;
+    N comes from `counts()` at the time each task is drawn. With several modalities, each run
+    of `block` tasks (the prompts of one generation batch) shares one: TRL's GRPOTrainer
+    cannot process a batch that mixes prompts with and without images. With `one_domain`,
+    each block also shares one domain (drawn by weight), so a batch of short answers does
+    not decode as long as another domain's traces."""
     i = 0
     while True:
         rng = random.Random(f"grpo/{seed}/{i}")
@@ -164,7 +154,8 @@ def grpo_tasks(
             if one_domain
             else None
         )
-        yield pool.task(rng, counts(), modality, source)
+        task = pool.task(rng, counts(), modality, source)
+        yield task if tasks else pool.grpo_row(task)
         i += 1
 
 

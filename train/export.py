@@ -33,7 +33,7 @@ def export(cfg: TrainConfig, n: int, out: str | Path, chat: bool = False) -> Pat
     from data_gen.records import write_records
     from data_gen.tasks import ActionCounts
     from evals.metbench_run import held_out_fingerprints
-    from train.data import TaskPool, grpo_tasks
+    from train.data import TaskPool, stream
     from train.stages import max_actions
 
     check_range("--n", n, 1, 10_000_000)
@@ -42,7 +42,7 @@ def export(cfg: TrainConfig, n: int, out: str | Path, chat: bool = False) -> Pat
     held_out = held_out_fingerprints(cfg.eval.metbench_options())
     pool = TaskPool(cfg.data, max_actions(cfg), held_out, chat)
     counts = ActionCounts.parse(cfg.grpo.actions)
-    tasks = itertools.islice(grpo_tasks(pool, lambda: counts, cfg.data.seed), n)
+    tasks = itertools.islice(stream(pool, lambda: counts, cfg.data.seed, tasks=True), n)
     path = Path(out) / FILE
 
     def rows():
