@@ -110,7 +110,7 @@ def convert_gguf(path: str | os.PathLike) -> Path:
     digest = _sha256(path)
     root = cache_root()
     target = root / f"{path.stem}-{digest[:12]}"
-    if _intact(target):
+    if _damage(target) is None:
         return target
     reader = _reader(path)
     architecture = str(_field(reader, "general.architecture"))
@@ -130,19 +130,22 @@ def convert_gguf(path: str | os.PathLike) -> Path:
         ) from None
     try:
         fcntl.flock(lock, fcntl.LOCK_EX)  # a second process waits, then finds it done
-        if not _intact(target):
+        damage = _damage(target)  # another process may have converted it meanwhile
+        if damage is not None:
+            if target.exists():
+                print(f"model cache {target}: {damage}; converting again", file=sys.stderr)
             _convert(path, target, source)
     finally:
         os.close(lock)
     return target
 
 
-def _intact(target: Path) -> bool:
-    """Whether a cache folder holds a whole conversion: every file at the size recorded when
-    it was converted. A damaged one (a truncated or missing file, sizes never recorded) is
-    converted again; a folder that no conversion wrote is refused, naming it."""
+def _damage(target: Path) -> str | None:
+    """None when a cache folder holds a whole conversion (every file at the size recorded
+    when it was converted), else what is wrong: absent, or a truncated or missing file, or
+    sizes never recorded (converted again). A folder that no conversion wrote is refused."""
     if not target.exists():
-        return False
+        return "absent"
     if not (target / OUTPUT_MARKER).exists():
         raise ConfigError(
             f"model cache folder {target} was not written by a conversion; "
@@ -153,9 +156,7 @@ def _intact(target: Path) -> bool:
         damaged = [n for n, size in sizes.items() if (target / n).stat().st_size != size]
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         damaged = [SOURCE]
-    if damaged:
-        print(f"model cache {target}: {damaged[0]} is damaged; converting again", file=sys.stderr)
-    return not damaged
+    return f"{damaged[0]} is damaged" if damaged else None
 
 
 def _convert(path: Path, target: Path, source: dict) -> None:
