@@ -14,6 +14,13 @@ from PIL import Image, ImageDraw
 from common.errors import DataError
 
 RGB = tuple[int, int, int]
+DATA_URL = "data:image/png;base64,"  # how JSON Lines records and prompts carry a PNG
+
+
+def is_image_field(key: str) -> bool:
+    """Record fields named `image_*` hold images."""
+    return key.startswith("image_")
+
 
 GREEN: RGB = (0, 200, 0)
 RED: RGB = (220, 0, 0)
@@ -68,8 +75,6 @@ def new_canvas(width: int, height: int, fill: RGB = (255, 255, 255)) -> Image.Im
 
 def image_bytes(url: str) -> bytes:
     """The PNG bytes of a data URL (`data:image/png;base64,...`)."""
-    from data_gen.records import DATA_URL
-
     if not url.startswith(DATA_URL):
         raise ValueError(f"not a PNG data URL: {url[:40]!r}")
     return base64.b64decode(url[len(DATA_URL) :])
@@ -98,7 +103,7 @@ def check_decodes(example: dict) -> None:
     """Every image of a task (its `image_*` fields) decodes in full; a DataError names the
     example and the field, `image_actions[3]` for the fourth action's."""
     for key, value in example.items():
-        if not key.startswith("image_") or value is None:
+        if not is_image_field(key) or value is None:
             continue
         many = isinstance(value, list)
         for k, png in enumerate(value if many else [value]):

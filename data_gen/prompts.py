@@ -13,7 +13,7 @@ import base64
 from collections.abc import Sequence
 
 from common.errors import ConfigError
-from data_gen.records import DATA_URL
+from data_gen.images import DATA_URL
 
 MODALITIES = ("text", "image")
 

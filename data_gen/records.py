@@ -19,8 +19,8 @@ from typing import Any
 
 from common.errors import DataError
 from common.files import atomic_path
+from data_gen.images import DATA_URL, as_png, is_image_field
 
-DATA_URL = "data:image/png;base64,"
 FORMATS = ("jsonl", "parquet", "dataset")
 
 
@@ -76,10 +76,6 @@ def record_int(value: Any, name: str, low: int, high: int) -> int:
     return value
 
 
-def _is_image_field(key: str) -> bool:
-    return key.startswith("image_")
-
-
 def _to_json_image(value: Any) -> Any:
     if isinstance(value, (bytes, bytearray)):
         return DATA_URL + base64.b64encode(value).decode("ascii")
@@ -93,8 +89,6 @@ _ANY_DATA_URL = re.compile(r"data:image/[\w.+-]+;base64,")
 
 def _to_bytes(value: Any, where: str) -> Any:
     """PNG bytes of an image field's value (an image in another format is converted)."""
-    from data_gen.images import as_png
-
     if isinstance(value, list):
         return [_to_bytes(v, f"{where}[{k}]") for k, v in enumerate(value)]
     if isinstance(value, (bytes, bytearray)):
@@ -122,13 +116,13 @@ def normalise(record: dict, where: str = "record") -> dict:
     """Images as PNG bytes, whatever file format the record came from (an image in another
     format Pillow reads is converted; a value that is not an image is a DataError)."""
     for key, value in record.items():
-        if _is_image_field(key) and value is not None:
+        if is_image_field(key) and value is not None:
             record[key] = _to_bytes(value, f"{where}: {key}")
     return record
 
 
 def to_json_line(record: dict) -> str:
-    row = {k: (_to_json_image(v) if _is_image_field(k) else v) for k, v in record.items()}
+    row = {k: (_to_json_image(v) if is_image_field(k) else v) for k, v in record.items()}
     return json.dumps(row, ensure_ascii=False, separators=(",", ":"))
 
 
@@ -160,7 +154,7 @@ def _json_mixed_columns(rows: list[dict]) -> None:
     kinds: dict[str, set[type]] = {}
     for row in rows:
         for key, value in row.items():
-            if value is not None and not _is_image_field(key):
+            if value is not None and not is_image_field(key):
                 kind = float if type(value) is int else type(value)  # ints and floats mix
                 kinds.setdefault(key, set()).add(kind)
     mixed = [k for k, types in kinds.items() if len(types) > 1]
@@ -178,7 +172,7 @@ def _hf_dataset(records: list[dict]):
     for record in records:
         row = dict(record)
         for key, value in row.items():
-            if _is_image_field(key) and value is not None:
+            if is_image_field(key) and value is not None:
                 row[key] = (
                     [{"bytes": v, "path": None} for v in value]
                     if isinstance(value, list)
@@ -188,7 +182,7 @@ def _hf_dataset(records: list[dict]):
     _json_mixed_columns(rows)
     dataset = Dataset.from_list(rows)
     for key in dataset.column_names:
-        if _is_image_field(key) and records:
+        if is_image_field(key) and records:
             feature = List(Image()) if isinstance(records[0][key], list) else Image()
             dataset = dataset.cast_column(key, feature)
     return dataset
@@ -279,7 +273,7 @@ def read_records(path: str | os.PathLike) -> Iterator[dict]:
     except Exception as exc:
         raise DataError(f"{path}: not a readable datasets folder ({exc})") from None
     for key, feature in dataset.features.items():
-        if _is_image_field(key):
+        if is_image_field(key):
             undecoded = (
                 List(Image(decode=False)) if hasattr(feature, "feature") else Image(decode=False)
             )
