@@ -96,7 +96,8 @@ def question_id(index: int, question: dict) -> tuple[str, str]:
 
 def load_questions(spec: str) -> list[dict]:
     """Questions from a local file, or from a Hugging Face dataset id (split `test`)."""
-    if Path(spec).exists():
+    local = Path(spec).exists()
+    if local:
         rows = list(read_records(spec))
     else:
         try:
@@ -111,7 +112,7 @@ def load_questions(spec: str) -> list[dict]:
         try:
             check_question(row)
         except DataError as exc:
-            where = locate(spec, index) if Path(spec).exists() else f"{spec} question {index + 1}"
+            where = locate(spec, index) if local else f"{spec} question {index + 1}"
             raise DataError(f"{where}: {exc}") from None
     return rows
 
