@@ -32,23 +32,28 @@ def exported(tmp_path_factory) -> Path:
     return folder / "d"
 
 
-def _trl(*args: str, script: bool = False) -> subprocess.CompletedProcess:
-    """`trl <command> ...`, or with `script` the training script it launches in a subprocess
-    (`python -m trl.scripts.<command>`), whose exit status and stderr are the script's own."""
-    command = [sys.executable, "-m", f"trl.scripts.{args[0]}"] if script else [TRL, args[0]]
+def _trl(command: str, model: Path, dataset: Path, out: Path, *extra: str, script: bool = False):
+    """`trl <command>` with its recipe under configs/trl/, or with `script` the training
+    script it launches in a subprocess (`python -m trl.scripts.<command>`), whose exit status
+    and stderr are the script's own."""
+    head = [sys.executable, "-m", f"trl.scripts.{command}"] if script else [TRL, command]
+    recipe = ROOT / "configs" / "trl" / f"{command}-shell.yaml"
+    args = ["--config", recipe, "--model_name_or_path", model, "--dataset_name", dataset]
+    args += ["--output_dir", out, *extra]
     return subprocess.run(
-        [*command, *args[1:]], cwd=ROOT, capture_output=True, text=True, timeout=900, check=False
+        [*head, *map(str, args)], cwd=ROOT, capture_output=True, text=True, timeout=900
     )
 
 
-def test_the_export_holds_what_the_rewards_read_and_no_held_out_input(exported, tmp_path):
+def test_the_export_holds_what_the_rewards_read_and_is_the_same_on_a_second_call(
+    exported, tmp_path
+):
     from data_gen.domain import scorer_for
     from rewards.functions import reward_func
 
     rows = list(read_records(exported / FILE))
     assert len(rows) == 256 and {"prompt", "domain", "target", "meta", "completion"} <= set(rows[0])
-    cfg = load_config_text(tmp_path, CONFIG)
-    again = export(cfg, 256, tmp_path / "again")
+    again = export(load_config(exported.parent / "c.yaml"), 256, tmp_path / "again")
     assert list(read_records(again)) == rows  # the same seed, the same rows
     # the oracle completion earns every reward in full
     columns = {k: [r[k] for r in rows] for k in ("domain", "target", "meta")}
@@ -57,22 +62,12 @@ def test_the_export_holds_what_the_rewards_read_and_no_held_out_input(exported, 
         assert scores == [1.0] * len(rows), name
 
 
-def load_config_text(folder: Path, text: str):
-    path = folder / "c.yaml"
-    path.write_text(text)
-    return load_config(path)
-
-
 def test_trl_sft_then_trl_grpo_with_the_rewards_by_dotted_path(exported, tiny_model, tmp_path):
     from safetensors.torch import load_file
 
     sft = tmp_path / "sft"
     proc = _trl(
-        "sft",
-        "--config", str(ROOT / "configs" / "trl" / "sft-shell.yaml"),
-        "--model_name_or_path", str(tiny_model),
-        "--dataset_name", str(exported),
-        "--output_dir", str(sft),
+        "sft", tiny_model, exported, sft,
         "--max_steps", "300",  # about 15 s: enough for answers that are sometimes right
         "--learning_rate", "5e-3",
         "--per_device_train_batch_size", "16",
@@ -80,11 +75,7 @@ def test_trl_sft_then_trl_grpo_with_the_rewards_by_dotted_path(exported, tiny_mo
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = tmp_path / "grpo"
     proc = _trl(
-        "grpo",
-        "--config", str(ROOT / "configs" / "trl" / "grpo-shell.yaml"),
-        "--model_name_or_path", str(sft),
-        "--dataset_name", str(exported),
-        "--output_dir", str(out),
+        "grpo", sft, exported, out,
         "--max_steps", "2",
         "--per_device_train_batch_size", "16",
         "--num_generations", "8",
@@ -106,11 +97,7 @@ def test_a_dataset_without_the_reward_columns_stops_in_one_line(exported, tiny_m
     rows = [{"prompt": r["prompt"]} for r in read_records(exported / FILE)][:32]
     (bare / FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
     proc = _trl(
-        "grpo",
-        "--config", str(ROOT / "configs" / "trl" / "grpo-shell.yaml"),
-        "--model_name_or_path", str(tiny_model),
-        "--dataset_name", str(bare),
-        "--output_dir", str(tmp_path / "o"),
+        "grpo", tiny_model, bare, tmp_path / "o",
         "--max_steps", "1",
         "--per_device_train_batch_size", "8",
         "--num_generations", "8",
