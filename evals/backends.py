@@ -23,7 +23,7 @@ from urllib.parse import urlsplit
 
 from common.errors import ConfigError
 from data_gen.images import decode_png, split_images
-from rewards.metbench import FINAL_ANSWER
+from rewards.metbench import answer_line_end, through_answer_line
 
 Prompt = str | list[dict]
 ABORT_STATUS = (400, 401, 402, 403, 404)  # not worth retrying: stop the run
@@ -113,18 +113,9 @@ class _AnswerLineStop:
                     continue
                 piece = self.tokenizer.decode([token], skip_special_tokens=True)
                 self.text[i] += piece
-                if "\n" in piece and _has_answer_line(self.text[i]):
+                if "\n" in piece and answer_line_end(self.text[i]) is not None:
                     self.done[i] = True
         return torch.tensor(self.done, dtype=torch.bool, device=input_ids.device)
-
-
-def _has_answer_line(text: str) -> bool:
-    for match in FINAL_ANSWER.finditer(text):
-        rest = text[match.end() :]
-        line, newline, _ = rest.partition("\n")
-        if newline and line.strip():
-            return True
-    return False
 
 
 class HFBackend:
@@ -337,7 +328,8 @@ class HFBackend:
                 while new and new[-1] == pad:
                     new.pop()
                 reason = "length" if len(new) >= self.max_tokens else "stop"
-            text = self.tokenizer.decode(new, skip_special_tokens=True)
+            # the token that ended the answer line may carry more text: the answer ends there
+            text = through_answer_line(self.tokenizer.decode(new, skip_special_tokens=True))
             usage = {"prompt_tokens": len(ids), "completion_tokens": len(new)}
             results.append({"response": text, "finish_reason": reason, "usage": usage})
         return results

@@ -117,12 +117,17 @@ def load_questions(spec: str) -> list[dict]:
     return rows
 
 
-def run(options: CatbenchOptions, make_backend: Any, rundir: Any) -> int:
+def select(options: CatbenchOptions) -> list[tuple[int, dict]]:
+    """The questions a run asks, with their positions in the file (example ids keep the file
+    positions, as in a full run)."""
     questions = load_questions(options.questions)
-    if options.subset:  # example ids keep the file positions, as in a full run
-        numbered = [(i, questions[i]) for i in balanced_subset(questions, options.subset)]
-    else:
-        numbered = list(enumerate(questions[: options.limit or None]))
+    if options.subset:
+        return [(i, questions[i]) for i in balanced_subset(questions, options.subset)]
+    return list(enumerate(questions[: options.limit or None]))
+
+
+def run(options: CatbenchOptions, make_backend: Any, rundir: Any) -> int:
+    numbered = select(options)
     questions = [q for _, q in numbered]
     backend = make_backend()
     rundir.start()  # only now: a run that failed to start leaves nothing behind

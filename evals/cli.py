@@ -172,7 +172,7 @@ def make_backend(args: argparse.Namespace):
     )
 
 
-_NOT_CONFIG = ("resume", "output", "bench", "command", "func", "needs_images")
+_NOT_CONFIG = ("resume", "output", "bench", "command", "func", "needs_images", "passed")
 
 
 def _options(cls: type, args: argparse.Namespace):
@@ -229,6 +229,30 @@ def report(args: argparse.Namespace) -> int:
     path = write_report(args.dirs, args.out)
     print(f"wrote {path}", file=sys.stderr)
     return 0
+
+
+def _write_lm_eval_tasks(args: argparse.Namespace) -> Path:
+    from evals.lm_harness import write_tasks
+    from evals.models import user_cache
+
+    if args.questions and not Path(args.questions).is_file():
+        raise ConfigError(f"--questions {args.questions}: no such file")
+    out = Path(args.out or user_cache() / "lm_eval_tasks").resolve()
+    tasks = write_tasks(str(out), args.questions)
+    print(f"tasks: {', '.join(tasks)} (tag: statetrack)", file=sys.stderr)
+    return out
+
+
+def lm_eval_tasks(args: argparse.Namespace) -> int:
+    print(_write_lm_eval_tasks(args))
+    return 0
+
+
+def lm_eval(args: argparse.Namespace) -> int:
+    """lm-eval's own CLI on the tasks just written, its errors in one line."""
+    from evals.lm_harness import run_lm_eval
+
+    return run_lm_eval(args.passed, _write_lm_eval_tasks(args))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -316,6 +340,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model-dir", required=True, help="reference_answers/<model>")
     p.add_argument("--out", required=True)
     p.set_defaults(func=catbench_reference)
+    p = benches.add_parser(
+        "lm-eval-tasks",
+        help="write lm-evaluation-harness tasks and print the folder for lm_eval --include_path",
+    )
+    p.add_argument(
+        "--out", default=None, help="folder (default: ~/.cache/statetrack/lm_eval_tasks)"
+    )
+    p.add_argument(
+        "--questions", default=None, help="CaT-Bench question file (adds statetrack_catbench)"
+    )
+    p.set_defaults(func=lm_eval_tasks)
+    p = benches.add_parser(
+        "lm-eval",
+        help="write the tasks, then run lm_eval with the other arguments and --include_path",
+    )
+    p.add_argument("--out", default=None, help="task folder (default as for lm-eval-tasks)")
+    p.add_argument("--questions", default=None, help="CaT-Bench question file")
+    p.set_defaults(func=lm_eval, passes_through=True)
     p = benches.add_parser("report", help="Markdown report and plots of run folders")
     p.add_argument("dirs", nargs="+", help="run folders, or a training run's output folder")
     p.add_argument("--out", default=None, help="report folder (default: the first DIR)")
@@ -324,7 +366,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, passed = parser.parse_known_args(argv)
+    if passed and not getattr(args, "passes_through", False):
+        parser.error(f"unrecognized arguments: {' '.join(passed)}")
+    args.passed = passed
     exit_on_signals()
     try:
         return args.func(args)

@@ -236,7 +236,7 @@ def trace_budget(selection: Selection, tokenizer: Any, floor: int) -> int:
     return max(floor, longest + longest // 4 + 8)
 
 
-def _base_row(example: dict, spec: Domain, modality: str, style: str, n: int | None) -> dict:
+def base_row(example: dict, spec: Domain, modality: str, style: str, n: int | None) -> dict:
     row = {"domain": spec.name, "modality": modality, "prompt": style}
     row.update({k: example[k] for k in ROW_FIELDS[3:] if k in example})
     if n is not None:
@@ -262,7 +262,7 @@ def _run_one(
             prompts = [task_messages(e, spec, modality, style) for e in chunk]
             outputs = backend.generate(prompts)
             new = [
-                _base_row(e, spec, modality, style, n) | out
+                base_row(e, spec, modality, style, n) | out
                 for e, out in zip(chunk, outputs, strict=True)
             ]
             rundir.append(name, new)

@@ -37,11 +37,15 @@ ARCHITECTURES = ("llama",)
 SOURCE = "source.json"  # what a converted folder was made from, and its file sizes; written last
 
 
+def user_cache() -> Path:
+    """The project's folder in the user's cache: `$XDG_CACHE_HOME/statetrack`."""
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "statetrack"
+
+
 def cache_root() -> Path:
     if os.environ.get("STATETRACK_MODEL_CACHE"):
         return Path(os.environ["STATETRACK_MODEL_CACHE"]).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "statetrack" / "models"
+    return user_cache() / "models"
 
 
 def smollm2_file() -> Path:

@@ -135,6 +135,22 @@ def _choice_pattern(maximum: int) -> re.Pattern[str]:
     )
 
 
+def answer_line_end(text: str) -> int | None:
+    """Where the first complete answer line ends (just after its newline), or None: a
+    `FINAL ANSWER:` marker followed by a non-empty line. Generation stops there."""
+    for match in FINAL_ANSWER.finditer(text):
+        newline = text.find("\n", match.end())
+        if newline >= 0 and text[match.end() : newline].strip():
+            return newline + 1
+    return None
+
+
+def through_answer_line(text: str) -> str:
+    """The text up to the end of its first complete answer line, or all of it."""
+    end = answer_line_end(text)
+    return text if end is None else text[:end]
+
+
 def after_last_final_answer(text: str) -> str | None:
     last = None
     for last in FINAL_ANSWER.finditer(text):  # noqa: B007

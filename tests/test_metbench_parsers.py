@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rewards.metbench import parse_chess_fen, parse_choice
+from rewards.metbench import answer_line_end, parse_chess_fen, parse_choice, through_answer_line
 
 START = "rnbqkbnr/pppppppp/8/8/8/8/PPPPPPPP/RNBQKBNR w KQkq - 0 1"
 E4 = "rnbqkbnr/pppppppp/8/8/4P3/8/PPPP1PPP/RNBQKBNR b KQkq e3 0 1"
@@ -141,3 +141,18 @@ def test_choice_parser(response, maximum, expected):
 
 def test_tables_are_large_enough():
     assert len(CHESS_CASES) >= 40 and len(CHOICE_CASES) >= 40
+
+
+@pytest.mark.parametrize(
+    ("text", "end"),
+    [
+        ("1. a\nFINAL ANSWER: 2\nFINAL ANSWER: 3\n", 21),
+        ("FINAL ANSWER:\n2\nmore", 16),  # the marker's spaces take the newline
+        ("FINAL ANSWER: 2", None),  # no newline yet: the line may go on
+        ("FINAL ANSWER: \n", None),  # nothing answered yet
+        ("no answer\n", None),
+    ],
+)
+def test_a_response_ends_at_its_first_complete_answer_line(text, end):
+    assert answer_line_end(text) == end
+    assert through_answer_line(text) == text[:end]

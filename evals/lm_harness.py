@@ -1,0 +1,244 @@
+"""lm-evaluation-harness tasks over the project's benchmarks (`lm_eval --include_path`).
+
+Each MET-Bench task selects the same held-out examples as `python -m evals metbench run`
+(`evals.metbench_run.plan`), prompts with the same text and scores with the domain's own
+scorer; each aggregate is a key of the run's official summary. A task's selection is set by
+lm-eval's `--metadata` (JSON): `limit`, `seed`, `actions`, `prompt` (paper, training, or a
+domain's style) and `data` (an official-schema file), with the runner's defaults. CaT-Bench
+(setting A) needs `questions`, and takes `limit` or `subset` as `evals catbench run` does.
+
+lm-eval loads this file by path for the task YAMLs beside it (`!function utils.NAME`).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import Any
+
+from common.errors import ConfigError
+from data_gen.domain import get_domain, task_messages
+from data_gen.images import is_image_field
+from evals.backends import message_text
+from evals.metbench_run import MetbenchOptions, base_row, plan, summarize_task
+from rewards.metbench import through_answer_line
+
+MODALITY = "text"
+CATBENCH_SETTING = "A"
+
+
+def _loaded(docs: list[dict]) -> dict:
+    from datasets import Dataset
+
+    return {"test": Dataset.from_list(docs)}
+
+
+def metbench_dataset(
+    domain: str,
+    limit: int = 500,
+    seed: int = 0,
+    actions: int = 10,
+    prompt: str = "paper",
+    data: str | None = None,
+    **_: Any,  # lm-eval's own metadata (version, config_source)
+) -> dict:
+    """The held-out selection of one domain, one document per example, in selection order."""
+    try:
+        options = MetbenchOptions(
+            domains=[domain],
+            actions=[actions],
+            limit=limit,
+            seed=seed,
+            prompt=prompt,
+            data={domain: data} if data else {},
+        )
+        (selection,) = plan(options)
+    except ConfigError as exc:
+        raise ConfigError(f"statetrack_{domain}, from lm_eval's --metadata: {exc}") from None
+    spec, n = selection.domain, selection.actions
+    style = spec.paper_style if prompt == "paper" else prompt
+    docs = []
+    for example in selection.examples:
+        record = {k: v for k, v in example.items() if not is_image_field(k)}
+        docs.append(
+            {
+                "example_id": example["example_id"],
+                "text": message_text(task_messages(example, spec, MODALITY, style)),
+                "target": str(example["target"]),
+                "row": json.dumps(base_row(record, spec, MODALITY, style, n)),
+            }
+        )
+    return _loaded(docs)
+
+
+def metbench_results(doc: dict, results: list[str]) -> dict:
+    """One document's row, answered: every metric aggregates the rows of the whole task."""
+    row = json.loads(doc["row"]) | {"response": through_answer_line(results[0])}
+    return dict.fromkeys(METBENCH_METRICS, row)
+
+
+def _summary_key(key: str, summarize: Callable[[list[dict]], dict]) -> Callable[[list], Any]:
+    def aggregate(rows: list[dict]) -> Any:
+        return summarize(rows).get(key)
+
+    aggregate.__name__ = key
+    return aggregate
+
+
+def _metbench_summary(rows: list[dict]) -> dict:
+    return summarize_task(rows, get_domain(rows[0]["domain"]))
+
+
+METBENCH_METRICS = ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper", "invalid_pred_count")
+accuracy, accuracy_ci_lower, accuracy_ci_upper, invalid_pred_count = (
+    _summary_key(key, _metbench_summary) for key in METBENCH_METRICS
+)
+
+
+def catbench_dataset(
+    questions: str | None = None, limit: int = 0, subset: int = 0, **_: Any
+) -> dict:
+    """CaT-Bench setting A questions, as `evals catbench run --setting A` asks them."""
+    from data_gen.procedures import catbench_prompt
+    from evals.catbench_run import CatbenchOptions, question_id, select
+
+    if not questions:
+        raise ConfigError(
+            'statetrack_catbench needs the question file: --metadata \'{"questions": "PATH"}\''
+        )
+    options = CatbenchOptions(
+        questions=questions, setting=CATBENCH_SETTING, limit=limit, subset=subset
+    )
+    docs = []
+    for index, question in select(options):
+        example_id, key = question_id(index, question)
+        row = dict(question, example_id=example_id, fingerprint=key, setting=CATBENCH_SETTING)
+        docs.append(
+            {
+                "example_id": example_id,
+                "text": catbench_prompt(question, CATBENCH_SETTING),
+                "target": str(question["label"]),
+                "row": json.dumps(row),
+            }
+        )
+    return _loaded(docs)
+
+
+def catbench_results(doc: dict, results: list[str]) -> dict:
+    row = json.loads(doc["row"]) | {"response": through_answer_line(results[0])}
+    return dict.fromkeys(CATBENCH_METRICS, row)
+
+
+def _catbench_summary(rows: list[dict]) -> dict:
+    from rewards.catbench import score_responses
+
+    return score_responses(rows, CATBENCH_SETTING)
+
+
+CATBENCH_METRICS = ("macro_f1", "tc", "unparsed")
+macro_f1, tc, unparsed = (_summary_key(key, _catbench_summary) for key in CATBENCH_METRICS)
+
+
+# --- the include folder ----------------------------------------------------------------------
+
+TAG = "statetrack"
+_HERE = __name__  # the dotted path lm-eval imports the functions by
+
+_TASK = """\
+# written by `python -m evals lm-eval-tasks`; rewrite it rather than edit it
+task: {task}
+tag: [{tags}]
+custom_dataset: !function {here}.{dataset}
+dataset_kwargs: {kwargs}
+test_split: test
+output_type: generate_until
+doc_to_text: text
+doc_to_target: target
+process_results: !function {here}.{results}
+generation_kwargs:
+  until: []
+  max_gen_toks: {max_tokens}
+  do_sample: false
+metric_list:
+{metrics}metadata:
+  version: 1
+"""
+
+_METRIC = """\
+  - metric: {name}
+    aggregation: !function {here}.{name}
+    higher_is_better: {higher}
+"""
+LOWER_IS_BETTER = ("invalid_pred_count", "unparsed")
+
+
+def _task_yaml(task: str, tags: list[str], kind: str, kwargs: dict, metrics: tuple) -> str:
+    listed = "".join(
+        _METRIC.format(name=m, here=_HERE, higher=str(m not in LOWER_IS_BETTER).lower())
+        for m in metrics
+    )
+    return _TASK.format(
+        task=task,
+        tags=", ".join(tags),
+        here=_HERE,
+        dataset=f"{kind}_dataset",
+        results=f"{kind}_results",
+        kwargs=json.dumps(kwargs),
+        max_tokens=MAX_TOKENS,
+        metrics=listed,
+    )
+
+
+MAX_TOKENS = 512  # `evals metbench run`'s default --max-tokens for the hf backend
+
+
+def task_names() -> list[str]:
+    """Every task the include folder defines: one per registered domain, and CaT-Bench."""
+    from data_gen.domain import domains
+
+    return [f"{TAG}_{name}" for name in domains()] + [f"{TAG}_catbench"]
+
+
+def write_tasks(out: str, questions: str | None = None) -> list[str]:
+    """Write the task YAMLs into the folder `out` (replacing an earlier one); CaT-Bench joins
+    the `statetrack` tag when its question file is given."""
+    from pathlib import Path
+
+    from common.files import atomic_path
+    from data_gen.domain import domains
+
+    files = {
+        f"{TAG}_{name}.yaml": _task_yaml(
+            f"{TAG}_{name}", [TAG], "metbench", {"domain": name}, METBENCH_METRICS
+        )
+        for name in domains()
+    }
+    kwargs = {"questions": str(Path(questions).resolve())} if questions else {}
+    tags = [TAG] if questions else []
+    files[f"{TAG}_catbench.yaml"] = _task_yaml(
+        f"{TAG}_catbench", tags, "catbench", kwargs, CATBENCH_METRICS
+    )
+    with atomic_path(out, directory=True) as tmp:
+        for name, text in files.items():
+            (tmp / name).write_text(text)
+    return task_names()
+
+
+def run_lm_eval(argv: list[str], folder: object) -> int:
+    """`lm_eval ARGV --include_path FOLDER` in this process; a task name that does not exist,
+    or a selection the metadata cannot give, is a ConfigError (one line) instead of a
+    traceback."""
+    import sys
+
+    from lm_eval.__main__ import cli_evaluate
+
+    sys.argv = ["lm_eval", *argv, "--include_path", str(folder)]
+    try:
+        cli_evaluate()
+    except ValueError as exc:
+        if not str(exc).startswith("Tasks not found"):
+            raise
+        raise ConfigError(
+            f"lm_eval: {exc}; the statetrack tasks are {', '.join(task_names())} and the tag {TAG}"
+        ) from None
+    return 0

@@ -1,0 +1,134 @@
+"""The lm-evaluation-harness tasks score what `evals metbench run` / `catbench run` score."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from data_gen.domain import domains, get_domain
+from data_gen.records import read_records
+from evals import lm_harness
+from evals.cli import main
+from evals.metbench_run import MetbenchOptions, plan, summarize_task
+from rewards.metbench import through_answer_line
+
+LIMIT = 6
+TOKENS = 24
+
+
+def _lm_eval_installed() -> None:
+    pytest.importorskip("lm_eval", reason="lm-eval is not installed (pip install -e '.[lm-eval]')")
+
+
+@pytest.fixture(scope="module")
+def task_folder(tmp_path_factory, catbench_dir) -> Path:
+    out = tmp_path_factory.mktemp("lm") / "tasks"
+    questions = catbench_dir / "catbench_test_real_2840.jsonl"
+    assert main(["lm-eval-tasks", "--out", str(out), "--questions", str(questions)]) == 0
+    return out
+
+
+def test_the_folder_holds_a_task_per_domain_and_catbench(task_folder, capsys):
+    names = sorted(p.stem for p in task_folder.glob("*.yaml"))
+    assert names == sorted(f"statetrack_{d}" for d in [*domains(), "catbench"])
+    text = (task_folder / "statetrack_chess.yaml").read_text()
+    assert 'dataset_kwargs: {"domain": "chess"}' in text
+    assert "!function evals.lm_harness.accuracy" in text
+
+
+def test_oracle_answers_score_one_by_the_domain_summary():
+    """The aggregates are the official summary's keys over the task's rows: oracle traces
+    score 1.0, and a corrupted answer for one example lowers it by that example's share."""
+    for name in ("shell", "boxes", "minecraft", "procedure", "chess"):
+        spec = get_domain(name)
+        docs = list(lm_harness.metbench_dataset(name, limit=4, prompt="training")["test"])
+        (selection,) = plan(MetbenchOptions(domains=[name], limit=4))
+        rows = []
+        for doc, example in zip(docs, selection.examples, strict=True):
+            assert doc["example_id"] == example["example_id"]
+            answered = lm_harness.metbench_results(doc, [spec.write_trace(example)])
+            rows.append(answered["accuracy"])
+        assert lm_harness.accuracy(rows) == 1.0, name
+        rows[0] = dict(rows[0], response="FINAL ANSWER: ?")
+        expected = summarize_task(rows, spec)
+        assert lm_harness.accuracy(rows) == expected["accuracy"] < 1.0, name
+        assert lm_harness.accuracy_ci_lower(rows) == expected["accuracy_ci_lower"]
+
+
+def test_lm_eval_equals_the_runners_on_every_domain(
+    tiny_model, task_folder, catbench_dir, tmp_path
+):
+    """`lm_eval --model hf` with the shipped tasks: the same responses, example by example,
+    and the same figures to the last digit as `evals metbench run` and `catbench run`."""
+    _lm_eval_installed()
+    names = list(domains())
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", TOKENIZERS_PARALLELISM="0")
+    out = tmp_path / "lm"
+    tasks = ",".join(f"statetrack_{n}" for n in [*names, "catbench"])
+    lm_args = [
+        *("--model", "hf", "--model_args", f"pretrained={tiny_model},dtype=float32"),
+        *("--device", "cpu", "--include_path", str(task_folder), "--tasks", tasks),
+        *("--batch_size", "1", "--metadata", json.dumps({"limit": LIMIT, "prompt": "training"})),
+        *("--gen_kwargs", f"max_gen_toks={TOKENS}", "--output_path", str(out), "--log_samples"),
+    ]
+    proc = subprocess.run(
+        [sys.executable, "-m", "lm_eval", *lm_args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (results_file,) = out.rglob("results_*.json")
+    results = json.loads(results_file.read_text())["results"]
+
+    run = tmp_path / "run"
+    common = ["--model", str(tiny_model), "--max-tokens", str(TOKENS), "--batch-size", "1"]
+    met = ["--domains", *names, "--limit", str(LIMIT), "--prompt", "training"]
+    assert main(["metbench", "run", *common, *met, "--output", str(run)]) in (0, 1)
+    summary = json.loads((run / "summary.json").read_text())
+    questions = str(catbench_dir / "catbench_test_real_2840.jsonl")
+    cat = tmp_path / "cat"
+    asked = ["--questions", questions, "--setting", "A", "--limit", str(LIMIT)]
+    assert main(["catbench", "run", *common, *asked, "--output", str(cat)]) in (0, 1)
+    cat_summary = json.loads((cat / "summary.json").read_text())
+
+    for name in names:
+        key = f"{name}/text"
+        for metric in lm_harness.METBENCH_METRICS:
+            assert results[f"statetrack_{name}"][f"{metric},none"] == summary[key][metric], key
+        rows = {r["example_id"]: r for r in read_records(run / f"{name}-text.jsonl")}
+        (samples,) = out.rglob(f"samples_statetrack_{name}_*.jsonl")
+        answered = list(read_records(samples))
+        assert len(answered) == len(rows) == LIMIT
+        for sample in answered:
+            row = rows[sample["doc"]["example_id"]]
+            assert through_answer_line(sample["resps"][0][0]) == row["response"]
+    for metric in lm_harness.CATBENCH_METRICS:
+        got = results["statetrack_catbench"][f"{metric},none"]
+        assert got == cat_summary["catbench/A"][metric], metric
+
+
+def test_lm_eval_errors_are_one_line(tiny_model, tmp_path, capsys):
+    _lm_eval_installed()
+    base = ["lm-eval", "--out", str(tmp_path / "t"), "--model", "hf"]
+    base += ["--model_args", f"pretrained={tiny_model}"]
+    assert main([*base, "--tasks", "statetrack_shel"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("error: lm_eval: Tasks not found: statetrack_shel; the statetrack")
+    assert main([*base, "--tasks", "statetrack_shell", "--metadata", '{"limit": 0}']) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err == (
+        "error: statetrack_shell, from lm_eval's --metadata: --limit must lie in 1..1,000,000, "
+        "got 0"
+    )
+    # every other command still refuses arguments it does not know
+    with pytest.raises(SystemExit) as stop:
+        main(["report", "x", "--bogus"])
+    assert stop.value.code == 2
+    assert "unrecognized arguments: --bogus" in capsys.readouterr().err
