@@ -5,7 +5,7 @@
 # green), one image per numbered line of the training prompt. The VLM is LLaVA-style: a SigLIP
 # encoder trained from scratch (36x36 pixels, 4 image tokens per action) and the embedded
 # Llama decoder. Stages as in shell-only.yaml: SFT warm start on traces that read each image
-# out ("k. p a swap b > q"), stopped once 70% of 128 training tasks at 10 swaps are right, then
+# out ("k. a swap b: p > q"), stopped once 70% of 128 training tasks at 10 swaps are right, then
 # GRPO with LoRA on 10 swaps. Every eval scores 500 held-out examples at 10 swaps twice, with
 # the actions as text and as images: one row of the transfer matrix (README).
 output_dir: runs/quickstart-image
@@ -47,6 +47,8 @@ rewards:
 eval:
   domains: [shell]
   modalities: [text, image]
+  perception: true  # and name each action image's swap: the 10 actions of the first 50 examples
+  perception_limit: 50
   actions: [10]
   limit: 500
   max_tokens: 160

@@ -25,6 +25,8 @@ rewards:
 eval:
   domains: [shell]
   modalities: [text, image]
+  perception: true  # name each action image's action (the first 2 examples' actions)
+  perception_limit: 2
   actions: [3]
   limit: 8
   max_tokens: 32

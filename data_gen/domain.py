@@ -23,6 +23,7 @@ from common.config import from_dict
 from common.errors import ConfigError, DataError
 from data_gen import prompts
 from data_gen.records import fingerprint
+from rewards.perception import Perception
 from rewards.scorers import SCORERS, Scorer
 
 ENTRY_POINT_GROUP = "statetrack.domains"
@@ -44,6 +45,7 @@ class Domain:
     row_fields: ClassVar[tuple[str, ...]] = ()  # record fields the scorer reads besides target
     tokenizer_records: ClassVar[int] = 0  # records of this domain in the tokenizer corpus
     record_fields: ClassVar[tuple[str, ...]] = ()  # fields every test record must hold
+    perception: ClassVar[Perception | None] = None  # naming one action image, if it has them
 
     def generate(
         self, config: Any, split: str, seed: int, n: int, start: int = 0
@@ -187,6 +189,14 @@ class ActionDomain(Domain):
         prompts.check_images(example)
         images = example["image_actions"][: len(example["actions"])]
         return prompts.numbered_image_prompt(self.name, example["initial_state"], images)
+
+    def perception_prompt(self, example: dict, k: int, style: str) -> list[dict]:
+        """The perception question on action k's image (0-based): in the training format, the
+        one-action task from the state before it (the trace's first line names the action)."""
+        png = prompts.check_images(example)[k]
+        if style == "training":
+            return prompts.numbered_image_prompt(self.name, example["states"][k], [png])
+        return prompts.perception_messages(self.perception.question, self.caption, png)
 
     def tokenizer_texts(self) -> list[str]:
         texts = []

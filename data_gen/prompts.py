@@ -62,6 +62,16 @@ def action_messages(
     return [{"role": "user", "content": parts}]
 
 
+def perception_messages(question: str, caption: str, png: bytes) -> list[dict]:
+    """One action image between its question, asked twice as in the MET-Bench layout."""
+    parts = [
+        {"type": "text", "text": f"{question}\n"},
+        image_part(png),
+        {"type": "text", "text": f"{caption}\n\n{question}"},
+    ]
+    return [{"role": "user", "content": parts}]
+
+
 def numbered_image_prompt(name: str, initial: object, images: Sequence[bytes]) -> list[dict]:
     """The numbered training prompt with one image in place of each action line: one user
     message whose text parts are exactly the text prompt's, image parts between them."""

@@ -34,6 +34,7 @@ def _last_per_example(path: str) -> list[dict]:
 def metbench_score(args: argparse.Namespace) -> int:
     from data_gen.domain import get_domain
     from evals.metbench_run import summarize_task
+    from rewards import perception
 
     rows = _last_per_example(args.file)
     if not rows:
@@ -41,8 +42,12 @@ def metbench_score(args: argparse.Namespace) -> int:
     names = sorted({str(r.get("domain")) for r in rows})
     if len(names) != 1:
         raise DataError(f"{args.file}: expected the rows of one domain, found {names}")
+    spec = get_domain(names[0])
     try:
-        summary = summarize_task(rows, get_domain(names[0]))
+        if rows[0].get("task") == perception.TASK and spec.perception is not None:
+            summary = perception.summarize(spec.perception, rows)
+        else:
+            summary = summarize_task(rows, spec)
     except metbench.TargetError as exc:
         raise DataError(f"{args.file}: {exc}") from None
     print(json.dumps(summary, indent=2))
@@ -288,6 +293,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--trace-budget",
         action="store_true",
         help="raise --max-tokens per task to 1.25x its longest oracle trace (trained models)",
+    )
+    p.add_argument(
+        "--tasks",
+        nargs="+",
+        choices=("tracking", "perception"),
+        default=["tracking"],
+        help="perception: name the action each image shows (with --modalities image)",
+    )
+    p.add_argument(
+        "--perception-limit",
+        type=int,
+        default=0,
+        help="perception on the actions of the first N examples per domain (0 = all)",
     )
     p.set_defaults(limits={})  # per-domain limits (the train eval hook sets them)
     p.add_argument(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 from tqdm import tqdm
@@ -20,6 +21,7 @@ from data_gen.domain import Domain, get_domain, task_messages
 from data_gen.images import check_decodes
 from data_gen.records import RecordError, locate, normalise, read_records
 from data_gen.tasks import select_examples
+from rewards import perception
 from rewards.metbench import summarize
 
 ROW_FIELDS = (
@@ -35,6 +37,7 @@ ROW_FIELDS = (
 
 
 MAX_LIMIT = 1_000_000  # examples per domain
+TASKS = ("tracking", perception.TASK)
 
 
 @dataclass
@@ -57,6 +60,9 @@ class MetbenchOptions:
     # give each selection a token budget of 1.25x its longest oracle trace (at least the
     # backend's own): for models trained on the traces, whose answers end after them
     trace_budget: bool = False
+    # "tracking" (the benchmark) and/or "perception" (name each action image; image runs)
+    tasks: list[str] = field(default_factory=lambda: ["tracking"])
+    perception_limit: int = 0  # perception on the actions of the first N examples (0 = all)
 
     def __post_init__(self) -> None:
         for name in ("limit", "sweep_limit"):
@@ -67,6 +73,12 @@ class MetbenchOptions:
                 )
         if not all(1 <= n <= 100 for n in [*self.actions, *self.sweep]):
             raise ConfigError(f"--actions must lie in 1..100, got {self.actions + self.sweep}")
+        if not self.tasks or not set(self.tasks) <= set(TASKS):
+            raise ConfigError(f"--tasks must name some of {', '.join(TASKS)}, got {self.tasks}")
+        if not 0 <= self.perception_limit <= MAX_LIMIT:
+            raise ConfigError(f"--perception-limit must lie in 0..{MAX_LIMIT:,}")
+        if perception.TASK in self.tasks and "image" not in self.modalities:
+            raise ConfigError("--tasks perception names action images: add --modalities image")
         unused = sorted(set(self.data) - set(self.domains))
         if unused:
             raise ConfigError(
@@ -178,11 +190,20 @@ def held_out_fingerprints(options: MetbenchOptions) -> set[str]:
 def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
     """Select every domain's examples first (bad input fails before the model loads)."""
     selections = plan(options)
+    perceive = perception.TASK in options.tasks
     for selection in selections:
         for modality in options.modalities:
             check_prompts(selection, modality, _style(options, selection.domain))
+            if options.resume and "tracking" in options.tasks:
+                expected = {e["example_id"]: e["fingerprint"] for e in selection.examples}
+                check_resumed(rundir, _rows_name(selection, modality), expected)
+        if perceive:
+            style = _style(options, selection.domain)
+            check_perception(selection, style)
             if options.resume:
-                check_resumed(rundir, selection, _rows_name(selection, modality))
+                items = perception_items(selection, style, options.perception_limit)
+                expected = {row["example_id"]: row["fingerprint"] for row, _ in items}
+                check_resumed(rundir, _perception_name(selection), expected)
     backend = make_backend()
     floor = getattr(backend, "max_tokens", None)
     rundir.start()  # only now: a run that failed to start leaves nothing behind
@@ -193,9 +214,23 @@ def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
     for selection in selections:
         if options.trace_budget and floor is not None:
             backend.max_tokens = trace_budget(selection, backend.tokenizer, floor)
-        for modality in options.modalities:
+        for modality in options.modalities if "tracking" in options.tasks else ():
             failed |= _run_one(options, backend, rundir, selection, modality)
+        if perceive:
+            failed |= _run_perception(options, backend, rundir, selection)
     return 1 if failed else 0
+
+
+def check_perception(selection: Selection, style: str) -> None:
+    """The domain can be asked to name its actions in this prompt style."""
+    spec = selection.domain
+    if spec.perception is None:
+        raise ConfigError(f"{spec.name} has no perception task (it has no action images)")
+    if style == "training" and spec.perception.trace_action is None:
+        raise ConfigError(
+            f"{spec.name}'s training trace names no action, so its perception task needs "
+            "another --prompt (paper)"
+        )
 
 
 def _style(options: MetbenchOptions, spec: Domain) -> str:
@@ -215,10 +250,14 @@ def _rows_name(selection: Selection, modality: str) -> str:
     return f"{selection.domain.name}-{modality}{selection.suffix}.jsonl"
 
 
-def check_resumed(rundir: Any, selection: Selection, name: str) -> None:
-    """Every row kept from before must be an example of this selection, on the same input (the
-    same fingerprint); rows scored on another file's examples are refused."""
-    expected = {e["example_id"]: e["fingerprint"] for e in selection.examples}
+def _perception_name(selection: Selection) -> str:
+    return f"{selection.domain.name}-{perception.TASK}{selection.suffix}.jsonl"
+
+
+def check_resumed(rundir: Any, name: str, expected: dict[str, str]) -> None:
+    """Every row kept from before must be one of `expected` (example id -> fingerprint), on
+    the same input (the same fingerprint); rows scored on another file's examples are
+    refused."""
     for row in rundir.read_rows(name, repair=True):  # read only: a refused start writes nothing
         example_id = row.get("example_id")
         if expected.get(example_id) != row.get("fingerprint"):
@@ -248,28 +287,74 @@ def base_row(example: dict, spec: Domain, modality: str, style: str, n: int | No
 def _run_one(
     options: MetbenchOptions, backend: Any, rundir: Any, selection: Selection, modality: str
 ) -> bool:
-    spec, n, examples = selection.domain, selection.actions, selection.examples
+    spec, n = selection.domain, selection.actions
     style = _style(options, spec)
-    name = _rows_name(selection, modality)
-    previous = rundir.compact(name) if options.resume else {}
-    pending = [e for e in examples if e["example_id"] not in previous]
-    rows = list(previous.values())
+    items = [
+        (base_row(e, spec, modality, style, n), partial(task_messages, e, spec, modality, style))
+        for e in selection.examples
+    ]
     key = f"{spec.name}/{modality}{selection.suffix}"  # official keys unless several counts
+    name = _rows_name(selection, modality)
+    return _run_rows(options, backend, rundir, name, key, items, partial(summarize_task, spec=spec))
+
+
+def perception_items(selection: Selection, style: str, limit: int) -> list[tuple[dict, Any]]:
+    """(row, prompt) per action image of the selection's first `limit` examples (0: all):
+    each action's row names the example, the action's position and the action."""
+    spec = selection.domain
+    items = []
+    for example in selection.examples[: limit or None]:
+        for k, action in enumerate(example["actions"]):
+            row = {
+                "domain": spec.name,
+                "modality": "image",
+                "task": perception.TASK,
+                "prompt": style,
+                "example_id": f"{example['example_id']}/{k + 1}",
+                "fingerprint": example["fingerprint"],
+                "action_index": k + 1,
+                "action": action,
+            }
+            items.append((row, partial(spec.perception_prompt, example, k, style)))
+    return items
+
+
+def _run_perception(
+    options: MetbenchOptions, backend: Any, rundir: Any, selection: Selection
+) -> bool:
+    spec = selection.domain
+    items = perception_items(selection, _style(options, spec), options.perception_limit)
+    name = _perception_name(selection)
+    key = f"{spec.name}/{perception.TASK}{selection.suffix}"
+    summarize = partial(perception.summarize, spec.perception)
+    return _run_rows(options, backend, rundir, name, key, items, summarize)
+
+
+def _run_rows(
+    options: MetbenchOptions,
+    backend: Any,
+    rundir: Any,
+    name: str,
+    key: str,
+    items: list[tuple[dict, Any]],
+    summarize: Any,
+) -> bool:
+    """Answer every (row, prompt) not already in the rows file `name`, append the rows in
+    batches, and write the summary under `key`; True when a row failed."""
+    previous = rundir.compact(name) if options.resume else {}
+    pending = [(row, prompt) for row, prompt in items if row["example_id"] not in previous]
+    rows = list(previous.values())
     step = max(1, options.batch_size * 4)
-    with tqdm(total=len(examples), initial=len(rows), desc=key, unit="ex", disable=None) as bar:
+    with tqdm(total=len(items), initial=len(rows), desc=key, unit="ex", disable=None) as bar:
         for start in range(0, len(pending), step):
             chunk = pending[start : start + step]
-            prompts = [task_messages(e, spec, modality, style) for e in chunk]
-            outputs = backend.generate(prompts)
-            new = [
-                base_row(e, spec, modality, style, n) | out
-                for e, out in zip(chunk, outputs, strict=True)
-            ]
+            outputs = backend.generate([prompt() for _, prompt in chunk])
+            new = [row | out for (row, _), out in zip(chunk, outputs, strict=True)]
             rundir.append(name, new)
             rows.extend(new)
             bar.update(len(new))
-    summary = summarize_task(rows, spec)
-    summary.update(expected=len(examples), status=status(summary["completed"], len(examples)))
+    summary = summarize(rows)
+    summary.update(expected=len(items), status=status(summary["completed"], len(items)))
     rundir.update_summary(key, summary)
     if summary["accuracy"] is None:
         print(f"{key}: no scored rows; {summary['errors']} errors", flush=True)

@@ -9,6 +9,7 @@ from pathlib import Path
 from data_gen.domain import get_domain, scorer_for
 from evals.report import KEY
 from evals.rundir import RunDir
+from rewards import perception
 from rewards.stats import Paired, paired
 
 
@@ -20,15 +21,23 @@ def rows_file(key: str) -> str:
 
 
 def example_scores(folder: Path, key: str, baseline: bool = False) -> dict[str, float]:
-    """Per-example official score (successes / trials) by example id of one task of an eval
-    folder; with `baseline`, the domain's no-tracking answer scored on the same rows. Rows
-    that failed (an `error`) are left out, as the summary leaves them out."""
+    """Per-example official score (successes / trials; for perception, the whole action) by
+    example id of one task of an eval folder; with `baseline`, the domain's no-tracking answer
+    scored on the same rows. Rows that failed (an `error`) are left out, as the summary leaves
+    them out."""
     name = rows_file(key)
     if not (Path(folder) / name).exists():
         return {}
     scores = {}
     for row in RunDir(folder).read_rows(name):
         if row.get("error"):
+            continue
+        if row.get("task") == perception.TASK:  # the whole action named right, or not
+            if baseline:
+                return {}
+            scores[row["example_id"]] = perception.action_score(
+                get_domain(row["domain"]).perception, row
+            )
             continue
         if baseline:
             response = get_domain(row["domain"]).baseline_response(row)

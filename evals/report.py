@@ -14,6 +14,7 @@ from pathlib import Path
 from common.errors import DataError
 from common.files import read_json_object
 from evals.rundir import CONTROL_DIR
+from rewards.perception import TASK as PERCEPTION
 
 KEY = re.compile(r"^(?P<task>[^/]+/[^@]+)(?:@(?P<n>\d+))?$")
 
@@ -283,6 +284,30 @@ def _prf(metrics: dict, cls: str) -> str:
     return "/".join(f"{metrics[cls][x]:.2f}" for x in ("precision", "recall", "f1"))
 
 
+def _perception_lines(runs: list[tuple[str, dict]], keys: list[str]) -> list[str]:
+    """Each perception task's accuracy per field (its column above is the whole action)."""
+    perceived = [k for k in keys if any(s.get(k, {}).get("task") == PERCEPTION for _, s in runs)]
+    if not perceived:
+        return []
+    lines = [
+        "",
+        "Perception (naming the action one image shows; one row per action image of the "
+        "held-out examples): exact match per field with 95% Wilson interval.",
+        "",
+        "| run | " + " | ".join(perceived) + " |",
+        "|---" * (len(perceived) + 1) + "|",
+    ]
+    for label, s in runs:
+        cells = [
+            "; ".join(f"{name} {fmt_ci(f)}" for name, f in s[k]["fields"].items())
+            if "fields" in s.get(k, {})
+            else ""
+            for k in perceived
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def write_report(dirs: list[str], out: str | None = None) -> Path:
     import matplotlib
 
@@ -333,6 +358,7 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
                     for k in chess
                 ]
                 lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        lines += _perception_lines(runs, keys)
         lines += ["", "![MET-Bench accuracy](metbench_accuracy.png)", ""]
         sweep_runs = runs
         if training:  # the sweep of base, warm start and final adapter

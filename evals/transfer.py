@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from evals.report import KEY, fmt_ci, save_accuracy_plot
+from rewards.perception import TASK
 
 STAGES = ("warm-start", "final")
 
@@ -59,7 +60,8 @@ def matrix(dirs: list[str | Path]) -> tuple[list[str], list[tuple[str, str, dict
         f"{domain}/{modality}"
         for domain, modalities in sorted(tasks.items())
         if {"text", "image"} <= modalities
-        for modality in ("text", "image")
+        for modality in ("text", "image", TASK)
+        if modality in modalities
     ]
     return columns, rows
 
@@ -124,7 +126,9 @@ def transfer_lines(dirs: list[str | Path], out_dir: Path) -> list[str]:
         "## Text/image transfer",
         "",
         "Held-out accuracy with 95% interval; each row is one run's eval, trained on the "
-        "modality named, judged with the actions as text and as images (the same examples). "
+        "modality named, judged with the actions as text and as images (the same examples), "
+        "and, in a perception column, on naming each action image's action (the whole "
+        "action; one row per action of those examples). "
         "Unparsed answers count as wrong. No tracking (the start state): "
         + ", ".join(f"{d} {v:.3f}" for d, v in _baselines(columns, rows).items())
         + ".",

@@ -26,3 +26,21 @@ def tiny_model(tmp_path_factory) -> Path:
         hidden_size=32, layers=1, heads=2, intermediate_size=64, vocab_size=512
     )
     return build_default_model(path, config)
+
+
+TINY_VLM = {"hidden_size": 32, "layers": 1, "heads": 2, "intermediate_size": 64, "vocab_size": 512}
+
+
+def build_tiny_vlm(path: Path, **vision) -> Path:
+    """A small randomly initialised LLaVA checkpoint with its processor."""
+    from train.default_model import TinyModelConfig, build_default_model
+
+    config = TinyModelConfig(
+        **TINY_VLM, vision=True, vision_hidden_size=16, vision_layers=1, **vision
+    )
+    return build_default_model(path, config, ["shell"])
+
+
+@pytest.fixture(scope="session")
+def tiny_vlm(tmp_path_factory) -> Path:
+    return build_tiny_vlm(tmp_path_factory.mktemp("tiny-vlm"))

@@ -306,3 +306,19 @@ def test_image_prompts_send_base64_png_parts(server, tmp_path):
     assert urls
     png = base64.b64decode(urls[0].split("data:image/png;base64,")[1].split("The shells")[0])
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_perception_asks_one_image_per_prompt(server, tmp_path):
+    out = tmp_path / "perceive"
+    extra = ["--modalities", "image", "--tasks", "perception", "--limit", "3"]
+    proc = _run(server, out, extra)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary) == {"shell/perception"}  # tracking was not asked
+    assert server.images == sum(server.seen.values()) == 3 * 4  # one image per prompt
+    rows = [json.loads(x) for x in (out / "shell-perception.jsonl").read_text().splitlines()]
+    # 3 shells: 3 distinct swap images, so 3 distinct prompts, each answered the same
+    assert {r["response"] for r in rows} == set(server.answers.values())
+    # the server names one shell, never a pair: every answer is unread, none right
+    assert summary["shell/perception"]["invalid_pred_count"] == 12
+    assert summary["shell/perception"]["fields"]["swap"]["accuracy"] == 0.0

@@ -10,25 +10,13 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import build_tiny_vlm
 
 from common.errors import ConfigError
 from data_gen.domain import get_domain, task_messages
 from train.default_model import TinyModelConfig
 
 ROOT = Path(__file__).resolve().parent.parent
-SMALL = {"hidden_size": 32, "layers": 1, "heads": 2, "intermediate_size": 64, "vocab_size": 512}
-
-
-def _build(path: Path, **vision) -> Path:
-    from train.default_model import build_default_model
-
-    config = TinyModelConfig(**SMALL, vision=True, vision_hidden_size=16, vision_layers=1, **vision)
-    return build_default_model(path, config, ["shell"])
-
-
-@pytest.fixture(scope="module")
-def tiny_vlm(tmp_path_factory) -> Path:
-    return _build(tmp_path_factory.mktemp("tiny-vlm"))
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +65,7 @@ def test_the_processor_writes_image_tokens_per_image(tmp_path, image_size, patch
 
     from data_gen.images import decode_png, split_images
 
-    path = _build(tmp_path, image_size=image_size, patch_size=patch_size)
+    path = build_tiny_vlm(tmp_path, image_size=image_size, patch_size=patch_size)
     processor = AutoProcessor.from_pretrained(path)
     image_id = AutoConfig.from_pretrained(path).image_token_id
     for task in _tasks(4, 6):
@@ -239,11 +227,14 @@ def test_the_image_pipeline_reports_the_transfer_row(tmp_path):
     assert main(["--config", str(config), "--output-dir", str(out)]) == 0
     for stage in ("base", "warm-start", "checkpoint-2", "final"):
         summary = json.loads((out / "evals" / stage / "summary.json").read_text())
-        assert {"shell/text", "shell/image"} <= set(summary), stage
+        assert {"shell/text", "shell/image", "shell/perception"} <= set(summary), stage
+        # eval.perception_limit 2: the 3 actions of the first 2 held-out examples
+        assert summary["shell/perception"]["expected"] == 6, stage
     assert (out / "final" / "adapter_config.json").exists()
     report = (out / "report.md").read_text()
     assert "## Text/image transfer" in report and (out / "transfer.png").exists()
     assert "| text+image | final |" in report
+    assert "judged on shell/perception" in report and "| final | swap " in report
 
 
 @pytest.mark.parametrize("name", ["shell", "chess"])

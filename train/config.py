@@ -339,6 +339,8 @@ class EvalSection:
     catbench_limit: int = 0  # first N questions (0 = all)
     catbench_subset: int = 0  # a fixed balanced subset of N questions (0 = all)
     catbench_max_tokens: int = 8
+    perception: bool = False  # image evals also ask each action image's action
+    perception_limit: int = 0  # ... of the first N held-out examples (0 = all)
 
     def metbench_options(self, resume: bool = False) -> MetbenchOptions:
         """The runner options of the MET-Bench part: what the hook scores and training
@@ -356,6 +358,8 @@ class EvalSection:
             batch_size=self.batch_size,
             resume=resume,
             trace_budget=self.prompt == "training",
+            tasks=["tracking", "perception"] if self.perception else ["tracking"],
+            perception_limit=self.perception_limit,
         )
 
     def catbench_options(self, resume: bool = False) -> CatbenchOptions | None:
@@ -371,6 +375,10 @@ class EvalSection:
         )
 
     def validate(self) -> None:
+        if self.perception and "image" not in self.modalities:
+            raise ConfigError(
+                "eval.perception asks about action images: add image to eval.modalities"
+            )
         for d in self.domains:
             if d not in domains():
                 raise ConfigError(

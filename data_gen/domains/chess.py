@@ -18,6 +18,7 @@ from common.config import check_range
 from common.errors import ConfigError, DataError
 from data_gen.domain import ActionDomain
 from data_gen.images import GREEN, INK, RED, draw_text, new_canvas, png_bytes, text_size
+from rewards.perception import Perception
 from rewards.scorers import chess_scorer
 from rewards.trace import step_score
 
@@ -471,6 +472,30 @@ def check_trace(text: str, row: dict) -> float | None:
     return step_score(((int(m[1]), m[2]) for m in _STEP.finditer(text)), expected)
 
 
+def _move_fields(start: str, end: str, promotion: str = "") -> dict[str, str]:
+    return {"start": start, "end": end, "move": f"{start}{end}{promotion.lower()}"}
+
+
+_NAMED_MOVE = re.compile(r"\b([a-h][1-8])\s*[-x]?\s*([a-h][1-8])(?:=?([qrbnQRBN])\b)?")
+
+
+def _named_move(text: str) -> dict[str, str] | None:
+    """The move an answer names: UCI (`e2e4`, `e7e8q`) or `e2-e4`, the first one in it."""
+    match = _NAMED_MOVE.search(text)
+    return None if match is None else _move_fields(match[1], match[2], match[3] or "")
+
+
+PERCEPTION = Perception(
+    fields=("start", "end", "move"),
+    truth=lambda uci: _move_fields(uci[:2], uci[2:4], uci[4:]),
+    parse=_named_move,
+    question=(
+        "Which move does this image show? Output it in UCI notation (the start square, then "
+        "the end square, then the promotion piece if any, e.g. e2e4) as FINAL ANSWER: <move>."
+    ),
+)  # the training trace writes boards, not moves: its perception needs the paper prompt
+
+
 class ChessDomain(ActionDomain):
     name = NAME
     config_cls = ChessConfig
@@ -480,6 +505,7 @@ class ChessDomain(ActionDomain):
     hub_image_columns = (("image_actions", "images"),)
     tokenizer_records = 100
     caption = CAPTION
+    perception = PERCEPTION
 
     generate = staticmethod(generate)
     instructions = staticmethod(instructions)

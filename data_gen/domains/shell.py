@@ -15,6 +15,7 @@ from common.errors import ConfigError, DataError
 from data_gen.domain import ActionDomain
 from data_gen.images import GREEN, INK, draw_text, new_canvas, png_bytes, text_size
 from data_gen.records import record_int
+from rewards.perception import Perception
 from rewards.scorers import choice_scorer
 from rewards.trace import step_score
 
@@ -188,6 +189,33 @@ def check_trace(text: str, row: dict) -> float | None:
     return step_score(written, expected)
 
 
+def _pair(a: str, b: str) -> dict[str, str]:
+    low, high = sorted((int(a), int(b)))
+    return {"swap": f"{low} swap {high}"}
+
+
+def _named_pair(text: str) -> dict[str, str] | None:
+    """The two shells an answer names (`1 swap 3`, `1 and 3`, `3, 1`), in either order."""
+    numbers = re.findall(r"\d+", text)
+    if len(numbers) != 2 or numbers[0] == numbers[1]:
+        return None
+    return _pair(*numbers)
+
+
+_FIRST_STEP = re.compile(r"^\s*1\. (\d swap \d)")
+
+PERCEPTION = Perception(
+    fields=("swap",),
+    truth=lambda action: _pair(*action.split(" swap ")),
+    parse=_named_pair,
+    question=(
+        "Which two shells are being swapped in this image? Output the two shell numbers as "
+        "FINAL ANSWER: a swap b."
+    ),
+    trace_action=lambda text: m[1] if (m := _FIRST_STEP.match(text)) else None,
+)
+
+
 class ShellDomain(ActionDomain):
     name = NAME
     config_cls = ShellConfig
@@ -197,6 +225,7 @@ class ShellDomain(ActionDomain):
     row_fields = ("n_shells",)
     tokenizer_records = 400
     caption = CAPTION
+    perception = PERCEPTION
 
     generate = staticmethod(generate)
     instructions = staticmethod(instructions)
