@@ -314,6 +314,7 @@ def perception_items(selection: Selection, style: str, limit: int) -> list[tuple
                 "fingerprint": example["fingerprint"],
                 "action_index": k + 1,
                 "action": action,
+                "target": action,  # what a right answer names
             }
             items.append((row, partial(spec.perception_prompt, example, k, style)))
     return items
