@@ -90,7 +90,9 @@ def chess_scorer(trace: Callable[[str, dict], float | None] | None = None) -> Sc
 
 # multiple choice (shell, MET-Bench Minecraft)
 def choice_scorer(
-    maximum: Callable[[dict], int], trace: Callable[[str, dict], float | None] | None = None
+    maximum: Callable[[dict], int],
+    trace: Callable[[str, dict], float | None] | None = None,
+    trace_fields: tuple[str, ...] = ("actions", "states"),
 ) -> Scorer:
     def parse(text: str, row: dict) -> int | None:
         return metbench.parse_choice(text, maximum(row))
@@ -105,6 +107,7 @@ def choice_scorer(
         answers=lambda text, row: final_line_answers(text, lambda t: parse(t, row)),
         metrics=lambda row, response: metbench.score_choice(row["target"], response, maximum(row)),
         trace=trace,
+        trace_fields=trace_fields,
     )
 
 

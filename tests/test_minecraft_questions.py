@@ -11,6 +11,7 @@ from data_gen.domains.minecraft import mclog, questions
 from data_gen.domains.minecraft.domain import MinecraftConfig, generate
 from data_gen.domains.minecraft.questions import sim_episode, state_json
 from data_gen.domains.minecraft.sim import OFFSETS, facing, norm_yaw
+from data_gen.domains.minecraft.trace import change
 from data_gen.tasks import select_examples
 
 
@@ -169,3 +170,23 @@ def test_log_questions_write_parquet_and_dataset_output(tmp_path, suffix):
         assert copy["target"] == (
             value if isinstance(value, str) else json.dumps(value, sort_keys=True)
         )
+
+
+def test_the_next_state_trace_names_the_change_and_the_matching_candidate():
+    spec = get_domain("minecraft")
+    rows = [spec.cut(r) for r in spec.generate(spec.config(), "test", 0, 40)]
+    assert {"Craft", "Walk", "Mine"} <= {r["action"].split()[0] for r in rows}
+    for row in rows:
+        trace = spec.write_trace(row)
+        moved, state, answer = trace.splitlines()
+        assert moved.startswith("change: ")
+        assert state == f"next: {row['candidate_states'][row['target'] - 1]}"
+        assert answer == f"FINAL ANSWER: {row['target']}"
+        assert spec.scorer.trace(trace, row) == 1.0
+        assert spec.scorer.trace(trace.replace(state, "next: {}"), row) == 0.5
+        wrong = row["candidate_states"][row["target"] % 4]  # another candidate
+        assert spec.scorer.trace(trace.replace(state, f"next: {wrong}"), row) == 0.5
+    before = {"inventory": {"log": 1, "planks": 2}, "position": [0, 64, 0], "yaw": 0.0}
+    after = {"inventory": {"planks": 6}, "position": [0, 64, 1], "yaw": 0.0}
+    assert change(before, after) == "log -1, planks +4, position [0,64,1]"
+    assert change(before, before) == "nothing"

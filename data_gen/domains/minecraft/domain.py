@@ -19,7 +19,7 @@ from common.config import add_arguments, check_range, from_namespace
 from common.errors import ConfigError, DataError
 from common.files import atomic_path
 from data_gen.domain import Domain
-from data_gen.domains.minecraft import formats, mclog, questions
+from data_gen.domains.minecraft import formats, mclog, questions, trace
 from data_gen.domains.minecraft.sim import GOALS
 from data_gen.prompts import image_part, numbered_prompt
 from data_gen.records import fingerprint, record_int, write_records
@@ -182,7 +182,11 @@ def _questions(args: argparse.Namespace) -> str:
 class MinecraftDomain(Domain):
     name = NAME
     config_cls = MinecraftConfig
-    scorer = choice_scorer(lambda row: CANDIDATES)
+    scorer = choice_scorer(
+        lambda row: CANDIDATES,
+        trace=trace.check_trace,
+        trace_fields=("initial_state", "candidate_states", "target"),
+    )
     has_actions = False
     paper_style = "chain-of-thought"
     hub = ("vanyacohen/MET-Bench-Minecraft", "26a94db00630b8ba25f2b23e0db21feffe1f602a")
@@ -192,6 +196,7 @@ class MinecraftDomain(Domain):
     generate = staticmethod(generate)
     messages = staticmethod(messages)
     training_prompt = staticmethod(training_prompt)
+    write_trace = staticmethod(trace.write_trace)
 
     record_fields = ("initial_state", "action", "candidate_states", "correct_choice")
 
@@ -236,9 +241,6 @@ class MinecraftDomain(Domain):
 
     def cut(self, record: dict, n: int | None = None, where: str = "record") -> dict:
         return dict(record, domain=NAME, target=record["correct_choice"])
-
-    def write_trace(self, task: dict) -> str:
-        return f"FINAL ANSWER: {task['target']}"  # a single action: the answer alone
 
     def tokenizer_texts(self) -> list[str]:
         rows = self.generate(MinecraftConfig(), "train", 0, self.tokenizer_records)
