@@ -244,7 +244,10 @@ def _write_lm_eval_tasks(args: argparse.Namespace) -> Path:
         raise ConfigError(f"--questions {args.questions}: no such file")
     out = Path(args.out or user_cache() / "lm_eval_tasks").resolve()
     tasks = write_tasks(str(out), args.questions)
-    print(f"tasks: {', '.join(tasks)} (tag: statetrack)", file=sys.stderr)
+    print(
+        f"tasks: {', '.join(tasks)} (tags: statetrack, and statetrack_image for a VLM)",
+        file=sys.stderr,
+    )
     return out
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 from common.errors import ConfigError
 from data_gen.domain import get_domain, task_messages
-from data_gen.images import is_image_field
+from data_gen.images import decode_png, is_image_field, split_images
 from evals.backends import message_text
 from evals.metbench_run import MetbenchOptions, base_row, plan, summarize_task
 from rewards.metbench import through_answer_line
@@ -40,12 +40,15 @@ def metbench_dataset(
     actions: int = 10,
     prompt: str = "paper",
     data: str | None = None,
+    modality: str = MODALITY,
     **_: Any,  # lm-eval's own metadata (version, config_source)
 ) -> dict:
-    """The held-out selection of one domain, one document per example, in selection order."""
+    """The held-out selection of one domain, one document per example, in selection order;
+    with images, the text holds lm-eval's `<image>` placeholder where each image goes."""
     try:
         options = MetbenchOptions(
             domains=[domain],
+            modalities=[modality],
             actions=[actions],
             limit=limit,
             seed=seed,
@@ -60,15 +63,28 @@ def metbench_dataset(
     docs = []
     for example in selection.examples:
         record = {k: v for k, v in example.items() if not is_image_field(k)}
-        docs.append(
-            {
-                "example_id": example["example_id"],
-                "text": message_text(task_messages(example, spec, MODALITY, style)),
-                "target": str(example["target"]),
-                "row": json.dumps(base_row(record, spec, MODALITY, style, n)),
-            }
-        )
+        messages = task_messages(example, spec, modality, style)
+        doc = {
+            "example_id": example["example_id"],
+            "text": message_text(messages),
+            "target": str(example["target"]),
+            "row": json.dumps(base_row(record, spec, modality, style, n)),
+        }
+        if modality == "image":
+            parts, doc["images"] = split_images(messages)
+            doc["text"] = "".join(
+                p["text"] if p["type"] == "text" else IMAGE for m in parts for p in m["content"]
+            )
+        docs.append(doc)
     return _loaded(docs)
+
+
+IMAGE = "<image>"  # lm-eval's image placeholder, replaced by the model's image token
+
+
+def doc_images(doc: dict) -> list:
+    """The document's images, in order, as PIL images (lm-eval's `doc_to_image`)."""
+    return [decode_png(png) for png in doc["images"]]
 
 
 def metbench_results(doc: dict, results: list[str]) -> dict:
@@ -154,7 +170,7 @@ test_split: test
 output_type: generate_until
 doc_to_text: text
 doc_to_target: target
-process_results: !function {here}.{results}
+{image}process_results: !function {here}.{results}
 generation_kwargs:
   until: []
   max_gen_toks: {max_tokens}
@@ -173,6 +189,7 @@ LOWER_IS_BETTER = ("invalid_pred_count", "unparsed")
 
 
 def _task_yaml(task: str, tags: list[str], kind: str, kwargs: dict, metrics: tuple) -> str:
+    image = kwargs.get("modality") == "image"
     listed = "".join(
         _METRIC.format(name=m, here=_HERE, higher=str(m not in LOWER_IS_BETTER).lower())
         for m in metrics
@@ -186,17 +203,28 @@ def _task_yaml(task: str, tags: list[str], kind: str, kwargs: dict, metrics: tup
         kwargs=json.dumps(kwargs),
         max_tokens=MAX_TOKENS,
         metrics=listed,
+        image=f"doc_to_image: !function {_HERE}.doc_images\n" if image else "",
     )
 
 
 MAX_TOKENS = 512  # `evals metbench run`'s default --max-tokens for the hf backend
 
 
-def task_names() -> list[str]:
-    """Every task the include folder defines: one per registered domain, and CaT-Bench."""
+def _tasks() -> dict[str, dict]:
+    """Task name -> the metbench dataset's arguments: one per registered domain, and one with
+    the actions as images per domain that renders them (tagged `statetrack_image`)."""
     from data_gen.domain import domains
 
-    return [f"{TAG}_{name}" for name in domains()] + [f"{TAG}_catbench"]
+    tasks = {f"{TAG}_{name}": {"domain": name} for name in domains()}
+    for name, spec in domains().items():
+        if spec.takes("images"):
+            tasks[f"{TAG}_{name}_image"] = {"domain": name, "modality": "image"}
+    return tasks
+
+
+def task_names() -> list[str]:
+    """Every task the include folder defines: the domains' and CaT-Bench."""
+    return [*_tasks(), f"{TAG}_catbench"]
 
 
 def write_tasks(out: str, questions: str | None = None) -> list[str]:
@@ -205,13 +233,16 @@ def write_tasks(out: str, questions: str | None = None) -> list[str]:
     from pathlib import Path
 
     from common.files import atomic_path
-    from data_gen.domain import domains
 
     files = {
-        f"{TAG}_{name}.yaml": _task_yaml(
-            f"{TAG}_{name}", [TAG], "metbench", {"domain": name}, METBENCH_METRICS
+        f"{task}.yaml": _task_yaml(
+            task,
+            [f"{TAG}_image" if "modality" in kwargs else TAG],
+            "metbench",
+            kwargs,
+            METBENCH_METRICS,
         )
-        for name in domains()
+        for task, kwargs in _tasks().items()
     }
     kwargs = {"questions": str(Path(questions).resolve())} if questions else {}
     tags = [TAG] if questions else []

@@ -35,7 +35,10 @@ def task_folder(tmp_path_factory, catbench_dir) -> Path:
 
 def test_the_folder_holds_a_task_per_domain_and_catbench(task_folder, capsys):
     names = sorted(p.stem for p in task_folder.glob("*.yaml"))
-    assert names == sorted(f"statetrack_{d}" for d in [*domains(), "catbench"])
+    images = [f"statetrack_{d}_image" for d, spec in domains().items() if spec.takes("images")]
+    assert {"statetrack_shell_image", "statetrack_chess_image"} <= set(images)
+    assert names == sorted([*(f"statetrack_{d}" for d in [*domains(), "catbench"]), *images])
+    assert "doc_to_image" in (task_folder / "statetrack_shell_image.yaml").read_text()
     text = (task_folder / "statetrack_chess.yaml").read_text()
     assert 'dataset_kwargs: {"domain": "chess"}' in text
     assert "!function evals.lm_harness.accuracy" in text
@@ -112,6 +115,46 @@ def test_lm_eval_equals_the_runners_on_every_domain(
     for metric in lm_harness.CATBENCH_METRICS:
         got = results["statetrack_catbench"][f"{metric},none"]
         assert got == cat_summary["catbench/A"][metric], metric
+
+
+def test_lm_eval_on_a_vlm_equals_the_runner_on_image_actions(tiny_vlm, task_folder, tmp_path):
+    """`lm_eval --model hf-multimodal` on the image tasks: the same responses and figures as
+    `evals metbench run --modalities image` on the same examples."""
+    _lm_eval_installed()
+    names = [d for d, spec in domains().items() if spec.takes("images")]
+    out = tmp_path / "lm"
+    lm_args = [
+        *("--model", "hf-multimodal", "--model_args", f"pretrained={tiny_vlm},dtype=float32"),
+        *("--device", "cpu", "--include_path", str(task_folder), "--batch_size", "1"),
+        *("--tasks", ",".join(f"statetrack_{n}_image" for n in names)),
+        *("--metadata", json.dumps({"limit": LIMIT, "prompt": "training", "actions": 3})),
+        *("--gen_kwargs", f"max_gen_toks={TOKENS}", "--output_path", str(out), "--log_samples"),
+    ]
+    proc = subprocess.run(
+        [sys.executable, "-m", "lm_eval", *lm_args],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1"),
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (results_file,) = out.rglob("results_*.json")
+    results = json.loads(results_file.read_text())["results"]
+    run = tmp_path / "run"
+    met = ["--model", str(tiny_vlm), "--max-tokens", str(TOKENS), "--batch-size", "1"]
+    met += ["--domains", *names, "--modalities", "image", "--actions", "3"]
+    met += ["--limit", str(LIMIT), "--prompt", "training", "--output", str(run)]
+    assert main(["metbench", "run", *met]) in (0, 1)
+    summary = json.loads((run / "summary.json").read_text())
+    for name in names:
+        for metric in lm_harness.METBENCH_METRICS:
+            got = results[f"statetrack_{name}_image"][f"{metric},none"]
+            assert got == summary[f"{name}/image"][metric], (name, metric)
+        rows = {r["example_id"]: r for r in read_records(run / f"{name}-image.jsonl")}
+        (samples,) = out.rglob(f"samples_statetrack_{name}_image_*.jsonl")
+        for sample in read_records(samples):
+            row = rows[sample["doc"]["example_id"]]
+            assert through_answer_line(sample["resps"][0][0]) == row["response"]
 
 
 def test_lm_eval_errors_are_one_line(tiny_model, tmp_path, capsys):
