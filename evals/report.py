@@ -289,23 +289,31 @@ def _perception_lines(runs: list[tuple[str, dict]], keys: list[str]) -> list[str
     perceived = [k for k in keys if any(s.get(k, {}).get("task") == PERCEPTION for _, s in runs)]
     if not perceived:
         return []
-    lines = [
+    rows = [
+        [
+            label,
+            *(
+                "; ".join(f"{name} {fmt_ci(f)}" for name, f in s[k]["fields"].items())
+                if "fields" in s.get(k, {})
+                else ""
+                for k in perceived
+            ),
+        ]
+        for label, s in runs
+    ]
+    return [
         "",
         "Perception (naming the action one image shows; one row per action image of the "
         "held-out examples): exact match per field with 95% Wilson interval.",
         "",
-        "| run | " + " | ".join(perceived) + " |",
-        "|---" * (len(perceived) + 1) + "|",
+        *markdown_table(["run", *perceived], rows),
     ]
-    for label, s in runs:
-        cells = [
-            "; ".join(f"{name} {fmt_ci(f)}" for name, f in s[k]["fields"].items())
-            if "fields" in s.get(k, {})
-            else ""
-            for k in perceived
-        ]
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    return lines
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    """The lines of a Markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+    return lines + ["| " + " | ".join(row) + " |" for row in rows]
 
 
 def write_report(dirs: list[str], out: str | None = None) -> Path:
@@ -328,12 +336,11 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
             "Accuracy with 95% interval (chess: board-square "
             "accuracy, clustered by example; choice tasks: Wilson).",
             "",
-            "| run | " + " | ".join(keys) + " |",
-            "|---" * (len(keys) + 1) + "|",
+            *markdown_table(
+                ["run", *keys],
+                [[label, *(fmt_ci(s[k]) if k in s else "" for k in keys)] for label, s in runs],
+            ),
         ]
-        for label, s in runs:
-            cells = [fmt_ci(s[k]) if k in s else "" for k in keys]
-            lines.append(f"| {label} | " + " | ".join(cells) + " |")
         chess = [k for k in keys if k.startswith("chess/")]
         if chess:
             lines += [

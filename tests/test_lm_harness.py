@@ -25,6 +25,21 @@ def _lm_eval_installed() -> None:
     pytest.importorskip("lm_eval", reason="lm-eval is not installed (pip install -e '.[lm-eval]')")
 
 
+def _lm_eval(args: list[str], out: Path) -> dict:
+    """`lm_eval ARGS` offline in a subprocess (as a user runs it); its results by task."""
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", TOKENIZERS_PARALLELISM="0")
+    proc = subprocess.run(
+        [sys.executable, "-m", "lm_eval", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (results_file,) = out.rglob("results_*.json")
+    return json.loads(results_file.read_text())["results"]
+
+
 @pytest.fixture(scope="module")
 def task_folder(tmp_path_factory, catbench_dir) -> Path:
     out = tmp_path_factory.mktemp("lm") / "tasks"
@@ -70,7 +85,6 @@ def test_lm_eval_equals_the_runners_on_every_domain(
     and the same figures to the last digit as `evals metbench run` and `catbench run`."""
     _lm_eval_installed()
     names = list(domains())
-    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", TOKENIZERS_PARALLELISM="0")
     out = tmp_path / "lm"
     tasks = ",".join(f"statetrack_{n}" for n in [*names, "catbench"])
     lm_args = [
@@ -79,16 +93,7 @@ def test_lm_eval_equals_the_runners_on_every_domain(
         *("--batch_size", "1", "--metadata", json.dumps({"limit": LIMIT, "prompt": "training"})),
         *("--gen_kwargs", f"max_gen_toks={TOKENS}", "--output_path", str(out), "--log_samples"),
     ]
-    proc = subprocess.run(
-        [sys.executable, "-m", "lm_eval", *lm_args],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=900,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    (results_file,) = out.rglob("results_*.json")
-    results = json.loads(results_file.read_text())["results"]
+    results = _lm_eval(lm_args, out)
 
     run = tmp_path / "run"
     common = ["--model", str(tiny_model), "--max-tokens", str(TOKENS), "--batch-size", "1"]
@@ -130,16 +135,7 @@ def test_lm_eval_on_a_vlm_equals_the_runner_on_image_actions(tiny_vlm, task_fold
         *("--metadata", json.dumps({"limit": LIMIT, "prompt": "training", "actions": 3})),
         *("--gen_kwargs", f"max_gen_toks={TOKENS}", "--output_path", str(out), "--log_samples"),
     ]
-    proc = subprocess.run(
-        [sys.executable, "-m", "lm_eval", *lm_args],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1"),
-        timeout=900,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    (results_file,) = out.rglob("results_*.json")
-    results = json.loads(results_file.read_text())["results"]
+    results = _lm_eval(lm_args, out)
     run = tmp_path / "run"
     met = ["--model", str(tiny_vlm), "--max-tokens", str(TOKENS), "--batch-size", "1"]
     met += ["--domains", *names, "--modalities", "image", "--actions", "3"]
