@@ -7,7 +7,8 @@ lm-eval's `--metadata` (JSON): `limit`, `seed`, `actions`, `prompt` (paper, trai
 domain's style) and `data` (an official-schema file), with the runner's defaults. CaT-Bench
 (setting A) needs `questions`, and takes `limit` or `subset` as `evals catbench run` does.
 
-lm-eval loads this file by path for the task YAMLs beside it (`!function utils.NAME`).
+The task YAMLs (`write_tasks`) name these functions by their dotted path
+(`!function evals.lm_harness.NAME`), which lm-eval 0.4.13 imports.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from common.errors import ConfigError
 from data_gen.domain import get_domain, task_messages
 from data_gen.images import decode_png, is_image_field, split_images
 from evals.backends import message_text
-from evals.metbench_run import MetbenchOptions, base_row, plan, summarize_task
+from evals.metbench_run import MetbenchOptions, base_row, plan, prompt_style, summarize_task
 from rewards.metbench import through_answer_line
 
 MODALITY = "text"
@@ -59,7 +60,7 @@ def metbench_dataset(
     except ConfigError as exc:
         raise ConfigError(f"statetrack_{domain}, from lm_eval's --metadata: {exc}") from None
     spec, n = selection.domain, selection.actions
-    style = spec.paper_style if prompt == "paper" else prompt
+    style = prompt_style(options, spec)
     docs = []
     for example in selection.examples:
         record = {k: v for k, v in example.items() if not is_image_field(k)}
@@ -87,10 +88,14 @@ def doc_images(doc: dict) -> list:
     return [decode_png(png) for png in doc["images"]]
 
 
-def metbench_results(doc: dict, results: list[str]) -> dict:
+def _answered(doc: dict, results: list[str], metrics: tuple[str, ...]) -> dict:
     """One document's row, answered: every metric aggregates the rows of the whole task."""
     row = json.loads(doc["row"]) | {"response": through_answer_line(results[0])}
-    return dict.fromkeys(METBENCH_METRICS, row)
+    return dict.fromkeys(metrics, row)
+
+
+def metbench_results(doc: dict, results: list[str]) -> dict:
+    return _answered(doc, results, METBENCH_METRICS)
 
 
 def _summary_key(key: str, summarize: Callable[[list[dict]], dict]) -> Callable[[list], Any]:
@@ -141,8 +146,7 @@ def catbench_dataset(
 
 
 def catbench_results(doc: dict, results: list[str]) -> dict:
-    row = json.loads(doc["row"]) | {"response": through_answer_line(results[0])}
-    return dict.fromkeys(CATBENCH_METRICS, row)
+    return _answered(doc, results, CATBENCH_METRICS)
 
 
 def _catbench_summary(rows: list[dict]) -> dict:

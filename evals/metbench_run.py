@@ -190,15 +190,15 @@ def held_out_fingerprints(options: MetbenchOptions) -> set[str]:
 def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
     """Select every domain's examples first (bad input fails before the model loads)."""
     selections = plan(options)
-    perceive = perception.TASK in options.tasks
+    track, perceive = (task in options.tasks for task in TASKS)
     for selection in selections:
         for modality in options.modalities:
-            check_prompts(selection, modality, _style(options, selection.domain))
-            if options.resume and "tracking" in options.tasks:
+            check_prompts(selection, modality, prompt_style(options, selection.domain))
+            if options.resume and track:
                 expected = {e["example_id"]: e["fingerprint"] for e in selection.examples}
                 check_resumed(rundir, _rows_name(selection, modality), expected)
         if perceive:
-            style = _style(options, selection.domain)
+            style = prompt_style(options, selection.domain)
             check_perception(selection, style)
             if options.resume:
                 items = perception_items(selection, style, options.perception_limit)
@@ -214,7 +214,7 @@ def run(options: MetbenchOptions, make_backend: Any, rundir: Any) -> int:
     for selection in selections:
         if options.trace_budget and floor is not None:
             backend.max_tokens = trace_budget(selection, backend.tokenizer, floor)
-        for modality in options.modalities if "tracking" in options.tasks else ():
+        for modality in options.modalities if track else ():
             failed |= _run_one(options, backend, rundir, selection, modality)
         if perceive:
             failed |= _run_perception(options, backend, rundir, selection)
@@ -233,7 +233,8 @@ def check_perception(selection: Selection, style: str) -> None:
         )
 
 
-def _style(options: MetbenchOptions, spec: Domain) -> str:
+def prompt_style(options: MetbenchOptions, spec: Domain) -> str:
+    """The prompt style a domain is asked in: `paper` resolves to the domain's official one."""
     return spec.paper_style if options.prompt == "paper" else options.prompt
 
 
@@ -288,7 +289,7 @@ def _run_one(
     options: MetbenchOptions, backend: Any, rundir: Any, selection: Selection, modality: str
 ) -> bool:
     spec, n = selection.domain, selection.actions
-    style = _style(options, spec)
+    style = prompt_style(options, spec)
     items = [
         (base_row(e, spec, modality, style, n), partial(task_messages, e, spec, modality, style))
         for e in selection.examples
@@ -324,7 +325,7 @@ def _run_perception(
     options: MetbenchOptions, backend: Any, rundir: Any, selection: Selection
 ) -> bool:
     spec = selection.domain
-    items = perception_items(selection, _style(options, spec), options.perception_limit)
+    items = perception_items(selection, prompt_style(options, spec), options.perception_limit)
     name = _perception_name(selection)
     key = f"{spec.name}/{perception.TASK}{selection.suffix}"
     summarize = partial(perception.summarize, spec.perception)

@@ -343,28 +343,31 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
         ]
         chess = [k for k in keys if k.startswith("chess/")]
         if chess:
+            rows = [
+                [
+                    label,
+                    *(
+                        "{:.3f} / {:.3f} / {:.3f} / {:.3f} / {}".format(
+                            s[k].get("exact_match", 0),
+                            s[k].get("exact_board_match", 0),
+                            s[k].get("changed_square_accuracy", 0),
+                            s[k].get("legal_board_rate", 0),
+                            fmt_ci(s[k]["baseline"]) if "baseline" in s[k] else "-",
+                        )
+                        if k in s
+                        else ""
+                        for k in chess
+                    ),
+                ]
+                for label, s in runs
+            ]
             lines += [
                 "",
                 "Chess extras: exact FEN / exact board / changed-square accuracy / legal boards "
                 "/ copy-the-start-board square accuracy on the same examples.",
                 "",
-                "| run | " + " | ".join(chess) + " |",
-                "|---" * (len(chess) + 1) + "|",
+                *markdown_table(["run", *chess], rows),
             ]
-            for label, s in runs:
-                cells = [
-                    "{:.3f} / {:.3f} / {:.3f} / {:.3f} / {}".format(
-                        s[k].get("exact_match", 0),
-                        s[k].get("exact_board_match", 0),
-                        s[k].get("changed_square_accuracy", 0),
-                        s[k].get("legal_board_rate", 0),
-                        fmt_ci(s[k]["baseline"]) if "baseline" in s[k] else "-",
-                    )
-                    if k in s
-                    else ""
-                    for k in chess
-                ]
-                lines.append(f"| {label} | " + " | ".join(cells) + " |")
         lines += _perception_lines(runs, keys)
         lines += ["", "![MET-Bench accuracy](metbench_accuracy.png)", ""]
         sweep_runs = runs
