@@ -44,6 +44,16 @@ BAD = [
     ("warm_start: {stop_accuracy: {chess: 0.5}}\n", "stop_accuracy.chess: not trained"),
     ("warm_start: {stop_accuracy: {}}\n", "name at least one domain"),
     ("warm_start: {stop_accuracy: {shell: high}}\n", "stop_accuracy.shell must be a number"),
+    ("data: {tasks: [{domain: shell, from_step: 5}]}\n", "at least one source needs from_step 0"),
+    (
+        "data: {tasks: [{domain: shell}, {domain: boxes, from_step: 5000}]}\n",
+        "from_step 5000 is not before warm_start.steps",
+    ),
+    (
+        "data: {tasks: [{domain: shell}, {domain: boxes, from_step: 5}]}\n"
+        "warm_start: {train_sampling_strategy: random}\n",
+        "from_step needs the warm-start rows in order",
+    ),
     ("grpo: [1, 2\n", "not valid YAML"),
     ("- just\n- a list\n", "must be a mapping"),
 ]

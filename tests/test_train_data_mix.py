@@ -71,3 +71,24 @@ def test_two_sources_of_one_domain_keep_their_own_options():
     for idx in range(10):  # the same record index in each source
         assert len(pool.record(0, idx)["states"][0]) == 3
         assert len(pool.record(1, idx)["states"][0]) == 7
+
+
+def test_a_source_joins_the_warm_start_at_its_from_step():
+    from train.data import sft_rows
+
+    cfg = DataSection(
+        tasks=[TaskSource(domain="shell"), TaskSource(domain="procedure", from_step=3)],
+        records=100,
+    )
+    pool = TaskPool(cfg, 4, set())
+    counts = ActionCounts.parse("1..4")
+    batch = 4
+    rows = sft_rows(pool, counts, 10 * batch, 0, batch=batch)
+    joined = ["Procedure:" in str(r["prompt"]) for r in rows]
+    assert not any(joined[: 3 * batch])  # steps 0-2: shell alone
+    assert any(joined[3 * batch :]) and not all(joined[3 * batch :])  # then both
+    # a second stream that starts at step 5 (the rows after first_steps) has both at once
+    later = sft_rows(pool, counts, 2 * batch, 0, "late", batch=batch, first_step=5)
+    assert any("Procedure:" in str(r["prompt"]) for r in later)
+    # GRPO and the control draw every source
+    assert any(pool.task(random.Random(i), counts)["domain"] == "procedure" for i in range(20))

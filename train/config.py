@@ -44,8 +44,12 @@ class TaskSource:
     domain: str = "shell"
     weight: float = 1.0
     options: dict[str, Any] = field(default_factory=dict)  # the domain's generator config
+    # the warm-start step from which this source is drawn (GRPO and the control draw it
+    # throughout): a domain whose lookup is learned fastest can train alone first
+    from_step: int = 0
 
     def validate(self) -> None:
+        check_range(f"data.tasks[{self.domain}].from_step", self.from_step, 0, 10_000_000)
         if self.domain not in domains():
             raise ConfigError(
                 f"data.tasks: unknown domain {self.domain!r} (choose from {', '.join(domains())})"
@@ -431,6 +435,20 @@ class TrainConfig:
                     f"warm_start.stop_accuracy.{d}: not trained (data.tasks: "
                     f"{', '.join(sorted(trained))})"
                 )
+        starts = [t.from_step for t in self.data.tasks]
+        if min(starts) > 0:
+            raise ConfigError("data.tasks: at least one source needs from_step 0")
+        strategy = self.warm_start.trl.get("train_sampling_strategy")
+        if max(starts) and strategy not in (None, "sequential"):
+            raise ConfigError(
+                f"data.tasks[].from_step needs the warm-start rows in order; drop "
+                f"train_sampling_strategy {strategy!r}"
+            )
+        if max(starts) >= self.warm_start.steps:
+            raise ConfigError(
+                f"data.tasks: from_step {max(starts)} is not before warm_start.steps "
+                f"{self.warm_start.steps}"
+            )
         if all(s.weight == 0 for s in self.rewards):
             raise ConfigError("rewards: every weight is 0, nothing to train on")
         labels = [s.label for s in self.rewards]

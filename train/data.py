@@ -67,9 +67,13 @@ class TaskPool:
                 return dict(spec.cut(record, n), modality=modality)
         raise RuntimeError("every drawn training task is held out for test")
 
-    def draw_source(self, rng: random.Random) -> int:
-        """The index of a `data.tasks` entry, drawn by weight."""
-        return rng.choices(range(len(self.sources)), weights=self.weights)[0]
+    def draw_source(self, rng: random.Random, step: int | None = None) -> int:
+        """The index of a `data.tasks` entry, drawn by weight; at a warm-start `step`, only
+        among the entries whose `from_step` it has reached."""
+        indices = range(len(self.sources))
+        if step is not None:
+            indices = [i for i in indices if self.cfg.tasks[i].from_step <= step]
+        return rng.choices(indices, weights=[self.weights[i] for i in indices])[0]
 
     def draw_modality(self, rng: random.Random) -> str:
         modalities = self.cfg.modalities
@@ -160,8 +164,21 @@ def stream(
 
 
 def sft_rows(
-    pool: TaskPool, counts: ActionCounts, n: int, seed: int, stage: str = "sft"
+    pool: TaskPool,
+    counts: ActionCounts,
+    n: int,
+    seed: int,
+    stage: str = "sft",
+    batch: int | None = None,
+    first_step: int = 0,
 ) -> list[dict]:
-    """n supervised rows; `stage` names the stream (the warm start and the control differ)."""
-    rng = [random.Random(f"{stage}/{seed}/{i}") for i in range(n)]
-    return [pool.sft_row(pool.task(r, counts)) for r in rng]
+    """n supervised rows; `stage` names the stream (the warm start and the control differ).
+    With `batch`, row i trains at step `first_step + i // batch`, and its domain is drawn
+    among the sources that step has reached (`data.tasks[].from_step`); without, among all."""
+    rows = []
+    for i in range(n):
+        rng = random.Random(f"{stage}/{seed}/{i}")
+        step = None if batch is None else first_step + i // batch
+        source = pool.draw_source(rng, step)
+        rows.append(pool.sft_row(pool.task(rng, counts, source_index=source)))
+    return rows

@@ -138,11 +138,23 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
     options = trainer_options({"seed": cfg.data.seed, **w.options})
     ckpt_dir = out / "warm-start-checkpoints"
     batch = options["per_device_train_batch_size"]
+    if any(t.from_step for t in cfg.data.tasks):  # domains join at their steps: keep order
+        options["train_sampling_strategy"] = "sequential"
     first = sft_rows(
-        pool, ActionCounts.parse(w.first_actions), w.first_steps * batch, cfg.data.seed, "first"
+        pool,
+        ActionCounts.parse(w.first_actions),
+        w.first_steps * batch,
+        cfg.data.seed,
+        "first",
+        batch,
     )
     rest = sft_rows(
-        pool, ActionCounts.parse(w.actions), (w.steps - w.first_steps) * batch, cfg.data.seed
+        pool,
+        ActionCounts.parse(w.actions),
+        (w.steps - w.first_steps) * batch,
+        cfg.data.seed,
+        batch=batch,
+        first_step=w.first_steps,
     )
     rows = first + rest
     args = SFTConfig(
