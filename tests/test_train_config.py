@@ -39,6 +39,10 @@ BAD = [
     ("data: {tasks: [{domain: shell, options: {n_shells: 12}}]}\n", "n_shells"),
     ("eval: {actions: [0]}\n", "eval.actions"),
     ("lora: {target_modules: 7}\n", "lora.target_modules"),
+    (
+        "warm_start: {one_domain_batches: true, train_sampling_strategy: random}\n",
+        "one_domain_batches needs the rows in order",
+    ),
     ("warm_start: {stop_accuracy: 1.5}\n", "warm_start.stop_accuracy must be in (0, 1]"),
     ("warm_start: {stop_accuracy: {shell: 0}}\n", "warm_start.stop_accuracy.shell must be"),
     ("warm_start: {stop_accuracy: {chess: 0.5}}\n", "stop_accuracy.chess: not trained"),

@@ -92,3 +92,23 @@ def test_a_source_joins_the_warm_start_at_its_from_step():
     assert any("Procedure:" in str(r["prompt"]) for r in later)
     # GRPO and the control draw every source
     assert any(pool.task(random.Random(i), counts)["domain"] == "procedure" for i in range(20))
+
+
+def test_one_domain_warm_start_batches_share_a_domain():
+    from train.data import sft_rows
+
+    cfg = DataSection(
+        tasks=[TaskSource(domain="shell"), TaskSource(domain="procedure")], records=100
+    )
+    pool = TaskPool(cfg, 4, set())
+    counts = ActionCounts.parse("1..4")
+
+    def batches(one_domain: bool) -> list[set[bool]]:
+        rows = sft_rows(pool, counts, 12 * 4, 0, batch=4, one_domain=one_domain)
+        kinds = ["Procedure:" in str(r["prompt"]) for r in rows]
+        return [set(kinds[i : i + 4]) for i in range(0, len(kinds), 4)]
+
+    grouped = batches(True)
+    assert all(len(b) == 1 for b in grouped)
+    assert {next(iter(b)) for b in grouped} == {True, False}
+    assert any(len(b) > 1 for b in batches(False))  # the default mixes

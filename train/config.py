@@ -203,6 +203,9 @@ class WarmStartSection:
     # text, short tasks cost less per step while the lookup of action k is being learned.
     first_steps: int = 0
     first_actions: Any = "1"
+    # each step's batch holds one domain's traces (drawn by weight): a mixed batch pads every
+    # trace to the longest domain's
+    one_domain_batches: bool = False
     trl: dict[str, Any] = pass_through("trl.SFTConfig")  # noqa: RUF009
 
     def validate(self) -> None:
@@ -210,9 +213,11 @@ class WarmStartSection:
         check_range("warm_start.first_steps", self.first_steps, 0, self.steps)
         ActionCounts.parse(self.first_actions)
         strategy = self.trl.get("train_sampling_strategy")
-        if self.first_steps and strategy not in (None, "sequential"):
+        ordered = "first_steps" if self.first_steps else None
+        ordered = "one_domain_batches" if self.one_domain_batches else ordered
+        if ordered and strategy not in (None, "sequential"):
             raise ConfigError(
-                f"warm_start.first_steps needs the rows in order; drop train_sampling_strategy "
+                f"warm_start.{ordered} needs the rows in order; drop train_sampling_strategy "
                 f"{strategy!r}"
             )
         check_range("warm_start.check_every", self.check_every, 1, 10_000_000)
@@ -250,7 +255,11 @@ class WarmStartSection:
             "warmup_steps": int(self.warmup_ratio * self.steps),
             "logging_steps": max(1, self.steps // 20),
             "save_steps": max(1, self.steps // 4),
-            **({"train_sampling_strategy": "sequential"} if self.first_steps else {}),
+            **(
+                {"train_sampling_strategy": "sequential"}
+                if self.first_steps or self.one_domain_batches
+                else {}
+            ),
             **self.trl,
         }
 

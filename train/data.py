@@ -171,14 +171,17 @@ def sft_rows(
     stage: str = "sft",
     batch: int | None = None,
     first_step: int = 0,
+    one_domain: bool = False,
 ) -> list[dict]:
     """n supervised rows; `stage` names the stream (the warm start and the control differ).
     With `batch`, row i trains at step `first_step + i // batch`, and its domain is drawn
-    among the sources that step has reached (`data.tasks[].from_step`); without, among all."""
+    among the sources that step has reached (`data.tasks[].from_step`); without, among all.
+    With `one_domain` (and `batch`), each step's rows share one domain, drawn by weight."""
     rows = []
     for i in range(n):
         rng = random.Random(f"{stage}/{seed}/{i}")
         step = None if batch is None else first_step + i // batch
-        source = pool.draw_source(rng, step)
+        draw = random.Random(f"{stage}-domain/{seed}/{i // batch}") if one_domain else rng
+        source = pool.draw_source(draw, step)
         rows.append(pool.sft_row(pool.task(rng, counts, source_index=source)))
     return rows

@@ -147,6 +147,7 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
         cfg.data.seed,
         "first",
         batch,
+        one_domain=w.one_domain_batches,
     )
     rest = sft_rows(
         pool,
@@ -155,6 +156,7 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
         cfg.data.seed,
         batch=batch,
         first_step=w.first_steps,
+        one_domain=w.one_domain_batches,
     )
     rows = first + rest
     args = SFTConfig(
