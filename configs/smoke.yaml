@@ -10,11 +10,12 @@ data:
     - {domain: chess}
     - {domain: boxes}
     - {domain: minecraft}
-    - {domain: procedure}
+    - {domain: procedure, from_step: 5}  # joins the warm start at step 5
   records: 2000
 warm_start:
   {steps: 20, per_device_train_batch_size: 16, learning_rate: 0.003, actions: "1..3",
-   stop_accuracy: {shell: 1.0, procedure: 1.0}, check_every: 10, check_size: 10, check_actions: 2}
+   stop_accuracy: {shell: 1.0, procedure: 1.0}, check_every: 10, check_size: 10, check_actions: 2,
+   one_domain_batches: true}
 grpo:
   steps: 4
   learning_rate: 0.001
