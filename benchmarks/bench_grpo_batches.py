@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -27,24 +26,13 @@ def main() -> None:
     parser.add_argument("--max-completion-length", type=int, default=360)
     args = parser.parse_args()
 
-    from transformers import TrainerCallback
+    from timing import StepTimes
 
     from common.config import from_dict
     from evals.metbench_run import held_out_fingerprints
     from train import stages
     from train.config import TrainConfig
     from train.data import TaskPool
-
-    class StepTimes(TrainerCallback):
-        def __init__(self) -> None:
-            self.times: list[float] = []
-            self.start = 0.0
-
-        def on_step_begin(self, *a, **k):
-            self.start = time.perf_counter()
-
-        def on_step_end(self, *a, **k):
-            self.times.append(time.perf_counter() - self.start)
 
     results = {}
     for one_domain in (False, True):

@@ -126,8 +126,16 @@ class AccuracyStop(TrainerCallback):
         return sum(map(sum, right.values())) / len(self.tasks), right
 
 
-def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: bool) -> str:
-    """Full fine-tune on traces written step by step; returns the saved model folder."""
+def warm_start(
+    cfg: TrainConfig,
+    base: str,
+    pool: TaskPool,
+    out: Path,
+    resume: bool,
+    callbacks: list[TrainerCallback] | None = None,
+) -> str:
+    """Full fine-tune on traces written step by step; returns the saved model folder.
+    `callbacks` are added to the trainer's (a benchmark's step timer)."""
     from datasets import Dataset
     from trl import SFTConfig, SFTTrainer
 
@@ -166,7 +174,9 @@ def warm_start(cfg: TrainConfig, base: str, pool: TaskPool, out: Path, resume: b
         **options,
     )
     tokenizer = processing_class(base)
-    callbacks = [AccuracyStop(cfg, pool, out)] if w.stop_accuracy is not None else []
+    callbacks = list(callbacks or [])
+    if w.stop_accuracy is not None:
+        callbacks.append(AccuracyStop(cfg, pool, out))
     trainer = SFTTrainer(
         model=base,
         args=args,
