@@ -181,7 +181,11 @@ def sft_rows(
     for i in range(n):
         rng = random.Random(f"{stage}/{seed}/{i}")
         step = None if batch is None else first_step + i // batch
-        draw = random.Random(f"{stage}-domain/{seed}/{i // batch}") if one_domain else rng
+        draw = (
+            rng
+            if step is None or not one_domain
+            else random.Random(f"{stage}-domain/{seed}/{i // batch}")
+        )
         source = pool.draw_source(draw, step)
         rows.append(pool.sft_row(pool.task(rng, counts, source_index=source)))
     return rows
