@@ -26,7 +26,7 @@ def main() -> None:
     parser.add_argument("--max-completion-length", type=int, default=360)
     args = parser.parse_args()
 
-    from timing import StepTimes
+    from step_times import StepTimes
 
     from common.config import from_dict
     from evals.metbench_run import held_out_fingerprints

@@ -24,7 +24,7 @@ def main() -> None:
     parser.add_argument("--domains", nargs="+", default=["shell", "procedure"])
     args = parser.parse_args()
 
-    from timing import StepTimes
+    from step_times import StepTimes
 
     from common.config import from_dict
     from train import stages

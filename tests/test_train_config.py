@@ -41,7 +41,7 @@ BAD = [
     ("lora: {target_modules: 7}\n", "lora.target_modules"),
     (
         "warm_start: {one_domain_batches: true, train_sampling_strategy: random}\n",
-        "one_domain_batches needs the rows in order",
+        "one_domain_batches needs the warm-start rows in order",
     ),
     ("warm_start: {stop_accuracy: 1.5}\n", "warm_start.stop_accuracy must be in (0, 1]"),
     ("warm_start: {stop_accuracy: {shell: 0}}\n", "warm_start.stop_accuracy.shell must be"),
@@ -214,3 +214,16 @@ def test_stop_levels_per_domain_wait_for_every_named_domain():
     assert not levels_reached({"shell": 0.5, "procedure": 0.5}, 0.5, right)  # shell is at 0.25
     assert levels_reached({"shell": 0.25, "procedure": 0.75}, 0.5, right)
     assert not levels_reached({"boxes": 0.1}, 0.5, right)  # no check task of boxes: not reached
+
+
+def test_warm_start_rows_keep_their_order_for_each_option_that_needs_it():
+    from train.config import TaskSource
+
+    cfg = TrainConfig()
+    assert cfg.warm_start_order() is None
+    cfg.data.tasks.append(TaskSource(domain="boxes", from_step=5))
+    assert cfg.warm_start_order() == "data.tasks[].from_step"
+    cfg.warm_start.one_domain_batches = True
+    assert cfg.warm_start_order() == "warm_start.one_domain_batches"
+    cfg.warm_start.first_steps = 10
+    assert cfg.warm_start_order() == "warm_start.first_steps"

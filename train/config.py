@@ -212,14 +212,6 @@ class WarmStartSection:
         check_range("warm_start.steps", self.steps, 1, 10_000_000)
         check_range("warm_start.first_steps", self.first_steps, 0, self.steps)
         ActionCounts.parse(self.first_actions)
-        strategy = self.trl.get("train_sampling_strategy")
-        ordered = "first_steps" if self.first_steps else None
-        ordered = "one_domain_batches" if self.one_domain_batches else ordered
-        if ordered and strategy not in (None, "sequential"):
-            raise ConfigError(
-                f"warm_start.{ordered} needs the rows in order; drop train_sampling_strategy "
-                f"{strategy!r}"
-            )
         check_range("warm_start.check_every", self.check_every, 1, 10_000_000)
         check_range("warm_start.check_actions", self.check_actions, 1, 100)
         check_range("warm_start.check_size", self.check_size, 1, 100_000)
@@ -255,11 +247,6 @@ class WarmStartSection:
             "warmup_steps": int(self.warmup_ratio * self.steps),
             "logging_steps": max(1, self.steps // 20),
             "save_steps": max(1, self.steps // 4),
-            **(
-                {"train_sampling_strategy": "sequential"}
-                if self.first_steps or self.one_domain_batches
-                else {}
-            ),
             **self.trl,
         }
 
@@ -448,10 +435,11 @@ class TrainConfig:
         if min(starts) > 0:
             raise ConfigError("data.tasks: at least one source needs from_step 0")
         strategy = self.warm_start.trl.get("train_sampling_strategy")
-        if max(starts) and strategy not in (None, "sequential"):
+        ordered = self.warm_start_order()
+        if ordered and strategy not in (None, "sequential"):
             raise ConfigError(
-                f"data.tasks[].from_step needs the warm-start rows in order; drop "
-                f"train_sampling_strategy {strategy!r}"
+                f"{ordered} needs the warm-start rows in order; drop train_sampling_strategy "
+                f"{strategy!r}"
             )
         if max(starts) >= self.warm_start.steps:
             raise ConfigError(
@@ -486,6 +474,19 @@ class TrainConfig:
                 f"{accumulation} accumulation steps = {batch}, not divisible by "
                 f"num_generations {g['num_generations']}"
             )
+
+    def warm_start_order(self) -> str | None:
+        """The option that needs the warm-start rows trained in the order they are drawn
+        (`train_sampling_strategy: sequential`), or None: short tasks first, one domain per
+        batch, or a domain joining at a step."""
+        w = self.warm_start
+        if w.first_steps:
+            return "warm_start.first_steps"
+        if w.one_domain_batches:
+            return "warm_start.one_domain_batches"
+        if any(t.from_step for t in self.data.tasks):
+            return "data.tasks[].from_step"
+        return None
 
 
 def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TrainConfig:

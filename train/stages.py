@@ -146,7 +146,7 @@ def warm_start(
     options = trainer_options({"seed": cfg.data.seed, **w.options})
     ckpt_dir = out / "warm-start-checkpoints"
     batch = options["per_device_train_batch_size"]
-    if any(t.from_step for t in cfg.data.tasks):  # domains join at their steps: keep order
+    if cfg.warm_start_order():
         options["train_sampling_strategy"] = "sequential"
     first = sft_rows(
         pool,
