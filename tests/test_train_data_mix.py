@@ -112,3 +112,27 @@ def test_one_domain_warm_start_batches_share_a_domain():
     assert all(len(b) == 1 for b in grouped)
     assert {next(iter(b)) for b in grouped} == {True, False}
     assert any(len(b) > 1 for b in batches(False))  # the default mixes
+
+
+def test_warm_start_rows_put_the_short_tasks_first_and_keep_from_step():
+    from train.config import TrainConfig
+    from train.stages import warm_start_rows
+
+    cfg = TrainConfig()
+    cfg.data = DataSection(
+        tasks=[TaskSource(domain="shell"), TaskSource(domain="procedure", from_step=3)],
+        records=100,
+    )
+    cfg.warm_start.steps, cfg.warm_start.first_steps = 6, 2
+    cfg.warm_start.first_actions, cfg.warm_start.actions = "1", "5"
+    batch = 4
+    rows = warm_start_rows(cfg, TaskPool(cfg.data, 5, set()), batch)
+    assert len(rows) == 6 * batch
+    joined = ["Procedure:" in str(r["prompt"]) for r in rows]
+    swaps = [r["completion"].count(" swap ") for r in rows]
+    assert swaps[: 2 * batch] == [1] * (2 * batch)  # first_steps: one swap each
+    assert swaps[2 * batch : 3 * batch] == [5] * batch and not any(joined[: 3 * batch])
+    assert any(joined[3 * batch :])  # procedure joins at step 3, after the first stream
+    assert all(
+        s == 5 for s, j in zip(swaps[3 * batch :], joined[3 * batch :], strict=True) if not j
+    )

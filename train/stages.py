@@ -126,6 +126,31 @@ class AccuracyStop(TrainerCallback):
         return sum(map(sum, right.values())) / len(self.tasks), right
 
 
+def warm_start_rows(cfg: TrainConfig, pool: TaskPool, batch: int) -> list[dict]:
+    """The warm start's rows, in training order: `first_steps` steps of `first_actions`
+    tasks, then `actions` tasks, `batch` rows per step."""
+    w = cfg.warm_start
+    first = sft_rows(
+        pool,
+        ActionCounts.parse(w.first_actions),
+        w.first_steps * batch,
+        cfg.data.seed,
+        "first",
+        batch,
+        one_domain=w.one_domain_batches,
+    )
+    rest = sft_rows(
+        pool,
+        ActionCounts.parse(w.actions),
+        (w.steps - w.first_steps) * batch,
+        cfg.data.seed,
+        batch=batch,
+        first_step=w.first_steps,
+        one_domain=w.one_domain_batches,
+    )
+    return first + rest
+
+
 def warm_start(
     cfg: TrainConfig,
     base: str,
@@ -148,25 +173,7 @@ def warm_start(
     batch = options["per_device_train_batch_size"]
     if cfg.warm_start_order():
         options["train_sampling_strategy"] = "sequential"
-    first = sft_rows(
-        pool,
-        ActionCounts.parse(w.first_actions),
-        w.first_steps * batch,
-        cfg.data.seed,
-        "first",
-        batch,
-        one_domain=w.one_domain_batches,
-    )
-    rest = sft_rows(
-        pool,
-        ActionCounts.parse(w.actions),
-        (w.steps - w.first_steps) * batch,
-        cfg.data.seed,
-        batch=batch,
-        first_step=w.first_steps,
-        one_domain=w.one_domain_batches,
-    )
-    rows = first + rest
+    rows = warm_start_rows(cfg, pool, batch)
     args = SFTConfig(
         output_dir=str(ckpt_dir),
         max_steps=w.steps,
