@@ -1,0 +1,145 @@
+"""Screen warm-start recipes fast: the warm start's own rows and model, trained by a plain
+torch loop, printing each domain's exact-trace accuracy on the warm start's check tasks.
+
+A recipe's plateau (how many steps before a lookup is learned, whether a domain that joins
+later knocks an earlier one off it) shows at a fraction of the run's cost: no evals, no
+generation, no GRPO. The rows, the initialisation, AdamW (TrainingArguments' defaults:
+no weight decay, gradient norm clipped at 1), the learning rate and its schedule are the
+warm start's; the check is teacher-forced, and a trace whose every token is the argmax
+given the oracle prefix is exactly the trace greedy decoding writes, so the figure is the
+share of check tasks written exactly (stricter than the stop rule's answer accuracy).
+Run (a config, with the same dotted overrides as learning_per_cpu.py):
+  python benchmarks/warm_start_probe.py --config configs/quickstart.yaml --every 100 \
+      --set 'data.tasks=[{domain: shell}, {domain: procedure, from_step: 1000}]' \
+      --set warm_start.steps=1800
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def encode(tokenizer, rows: list[dict]):
+    """Left-aligned prompt + completion + EOS ids, labels on the completion only."""
+    import torch
+
+    ids, labels = [], []
+    for row in rows:
+        prompt = tokenizer(row["prompt"])["input_ids"]
+        completion = tokenizer(row["completion"])["input_ids"] + [tokenizer.eos_token_id]
+        ids.append(prompt + completion)
+        labels.append([-100] * len(prompt) + completion)
+    width = max(map(len, ids))
+    x = torch.full((len(ids), width), tokenizer.pad_token_id)
+    y = torch.full((len(ids), width), -100)
+    mask = torch.zeros((len(ids), width), dtype=torch.long)
+    for i, (a, b) in enumerate(zip(ids, labels, strict=True)):
+        x[i, : len(a)], y[i, : len(b)], mask[i, : len(a)] = torch.tensor(a), torch.tensor(b), 1
+    return x, y, mask
+
+
+def exact_share(model, tokenizer, rows: list[dict], domains: list[str]) -> dict[str, float]:
+    """Per domain, the share of rows whose whole completion is the teacher-forced argmax."""
+    import torch
+
+    right: dict[str, list[bool]] = {}
+    model.eval()
+    with torch.no_grad():
+        for i in range(0, len(rows), 64):
+            x, y, mask = encode(tokenizer, rows[i : i + 64])
+            pred = model(input_ids=x, attention_mask=mask).logits[:, :-1].argmax(-1)
+            target = y[:, 1:]
+            good = ((pred == target) | (target == -100)).all(1).tolist()
+            for domain, ok in zip(domains[i : i + 64], good, strict=True):
+                right.setdefault(domain, []).append(ok)
+    model.train()
+    return {d: round(sum(v) / len(v), 3) for d, v in sorted(right.items())}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", required=True)
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    parser.add_argument("--every", type=int, default=None, help="default: check_every")
+    parser.add_argument("--seed", type=int, default=None)
+    args = parser.parse_args()
+
+    import random
+
+    import torch
+    from learning_per_cpu import apply_overrides
+    from transformers import AutoModelForCausalLM, AutoTokenizer, get_scheduler
+
+    from data_gen.tasks import ActionCounts
+    from evals.metbench_run import held_out_fingerprints
+    from train.config import load_config
+    from train.data import TaskPool
+    from train.default_model import build_default_model
+    from train.main import override
+    from train.stages import max_actions, warm_start_rows
+
+    data = apply_overrides(yaml.safe_load(Path(args.config).read_text()) or {}, args.set)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "config.yaml"
+        path.write_text(yaml.safe_dump(data))
+        cfg = override(load_config(str(path)), tmp, None, args.seed)
+        names = [t.domain for t in cfg.data.tasks] + list(cfg.eval.domains)
+        base = build_default_model(
+            Path(tmp) / "base", cfg.model.embedded, list(dict.fromkeys(names))
+        )
+        tokenizer = AutoTokenizer.from_pretrained(base)
+        model = AutoModelForCausalLM.from_pretrained(base, dtype=torch.float32)
+    w = cfg.warm_start
+    options = w.options
+    batch = options["per_device_train_batch_size"]
+    # the pool as the run builds it (held-out inputs excluded), so the rows are the run's
+    pool = TaskPool(cfg.data, max_actions(cfg), held_out_fingerprints(cfg.eval.metbench_options()))
+    rows = warm_start_rows(cfg, pool, batch)
+    rng = random.Random(f"warm-check/{cfg.data.seed}")
+    counts = ActionCounts.parse(w.check_actions)
+    tasks = [pool.task(rng, counts) for _ in range(w.check_size)]
+    check = [pool.sft_row(t) for t in tasks]
+    domains = [t["domain"] for t in tasks]
+
+    optimizer = torch.optim.AdamW(model.parameters(), lr=options["learning_rate"], weight_decay=0)
+    scheduler = get_scheduler(
+        options["lr_scheduler_type"],
+        optimizer,
+        num_warmup_steps=options["warmup_steps"],
+        num_training_steps=w.steps,
+        scheduler_specific_kwargs=options.get("lr_scheduler_kwargs") or {},
+    )
+    every = args.every or w.check_every
+    cpu0, wall0 = time.process_time(), time.time()
+    for step in range(w.steps):
+        x, y, mask = encode(tokenizer, rows[step * batch : (step + 1) * batch])
+        loss = model(input_ids=x, attention_mask=mask, labels=y).loss
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        optimizer.step()
+        scheduler.step()
+        optimizer.zero_grad()
+        if (step + 1) % every == 0:
+            point = {
+                "step": step + 1,
+                "lr": round(scheduler.get_last_lr()[0], 6),
+                "loss": round(loss.item(), 4),
+                "exact": exact_share(model, tokenizer, check, domains),
+                "cpu_min": round((time.process_time() - cpu0) / 60, 2),
+                "wall_min": round((time.time() - wall0) / 60, 2),
+            }
+            print(json.dumps(point), flush=True)
+
+
+if __name__ == "__main__":
+    main()
