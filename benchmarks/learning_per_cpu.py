@@ -45,16 +45,24 @@ def apply_overrides(data: dict, assignments: list[str]) -> dict:
     return data
 
 
-def train(config: str, out: str, assignments: list[str], seed: int | None) -> None:
+def load_recipe(config: str, assignments: list[str], out: str, seed: int | None):
+    """The config with its `--set` overrides and `--seed`, validated, writing into `out`."""
     from train.config import load_config
-    from train.main import override, run
+    from train.main import override
 
     data = apply_overrides(yaml.safe_load(Path(config).read_text()) or {}, assignments)
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as tmp:
         yaml.safe_dump(data, tmp)
-    cfg = override(load_config(tmp.name), out, None, seed)
-    Path(tmp.name).unlink()
-    run(cfg)
+    try:
+        return override(load_config(tmp.name), out, None, seed)
+    finally:
+        Path(tmp.name).unlink()
+
+
+def train(config: str, out: str, assignments: list[str], seed: int | None) -> None:
+    from train.main import run
+
+    run(load_recipe(config, assignments, out, seed))
 
 
 def last_eval_within(run: Path, budget: float) -> Path | None:

@@ -23,8 +23,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -74,40 +72,24 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=None)
     args = parser.parse_args()
 
-    import random
-
     import torch
-    from learning_per_cpu import apply_overrides
+    from learning_per_cpu import load_recipe
     from transformers import AutoModelForCausalLM, AutoTokenizer, get_scheduler
 
-    from data_gen.tasks import ActionCounts
-    from evals.metbench_run import held_out_fingerprints
-    from train.config import load_config
-    from train.data import TaskPool
-    from train.default_model import build_default_model
-    from train.main import override
-    from train.stages import max_actions, warm_start_rows
+    from train.main import prepare_base_model
+    from train.stages import check_tasks, task_pool, warm_start_rows
 
-    data = apply_overrides(yaml.safe_load(Path(args.config).read_text()) or {}, args.set)
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "config.yaml"
-        path.write_text(yaml.safe_dump(data))
-        cfg = override(load_config(str(path)), tmp, None, args.seed)
-        names = [t.domain for t in cfg.data.tasks] + list(cfg.eval.domains)
-        base = build_default_model(
-            Path(tmp) / "base", cfg.model.embedded, list(dict.fromkeys(names))
-        )
+        cfg = load_recipe(args.config, args.set, tmp, args.seed)
+        base = prepare_base_model(cfg, Path(tmp), is_main=True)
         tokenizer = AutoTokenizer.from_pretrained(base)
         model = AutoModelForCausalLM.from_pretrained(base, dtype=torch.float32)
     w = cfg.warm_start
     options = w.options
     batch = options["per_device_train_batch_size"]
-    # the pool as the run builds it (held-out inputs excluded), so the rows are the run's
-    pool = TaskPool(cfg.data, max_actions(cfg), held_out_fingerprints(cfg.eval.metbench_options()))
-    rows = warm_start_rows(cfg, pool, batch)
-    rng = random.Random(f"warm-check/{cfg.data.seed}")
-    counts = ActionCounts.parse(w.check_actions)
-    tasks = [pool.task(rng, counts) for _ in range(w.check_size)]
+    pool = task_pool(cfg)  # the run's pool (held-out inputs excluded), so the rows are the run's
+    rows = warm_start_rows(cfg, pool)
+    tasks = check_tasks(cfg, pool)
     check = [pool.sft_row(t) for t in tasks]
     domains = [t["domain"] for t in tasks]
 

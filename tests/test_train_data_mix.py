@@ -126,7 +126,8 @@ def test_warm_start_rows_put_the_short_tasks_first_and_keep_from_step():
     cfg.warm_start.steps, cfg.warm_start.first_steps = 6, 2
     cfg.warm_start.first_actions, cfg.warm_start.actions = "1", "5"
     batch = 4
-    rows = warm_start_rows(cfg, TaskPool(cfg.data, 5, set()), batch)
+    cfg.warm_start.trl["per_device_train_batch_size"] = batch
+    rows = warm_start_rows(cfg, TaskPool(cfg.data, 5, set()))
     assert len(rows) == 6 * batch
     joined = ["Procedure:" in str(r["prompt"]) for r in rows]
     swaps = [r["completion"].count(" swap ") for r in rows]

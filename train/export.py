@@ -32,15 +32,13 @@ def export(cfg: TrainConfig, n: int, out: str | Path, chat: bool = False) -> Pat
     from data_gen.domain import get_domain
     from data_gen.records import write_records
     from data_gen.tasks import ActionCounts
-    from evals.metbench_run import held_out_fingerprints
-    from train.data import TaskPool, stream
-    from train.stages import max_actions
+    from train.data import stream
+    from train.stages import task_pool
 
     check_range("--n", n, 1, 10_000_000)
     if "image" in cfg.data.modalities:
         raise ConfigError("export writes text prompts; train on images with python -m train")
-    held_out = held_out_fingerprints(cfg.eval.metbench_options())
-    pool = TaskPool(cfg.data, max_actions(cfg), held_out, chat)
+    pool = task_pool(cfg, chat)
     counts = ActionCounts.parse(cfg.grpo.actions)
     tasks = itertools.islice(stream(pool, lambda: counts, cfg.data.seed, tasks=True), n)
     path = Path(out) / FILE

@@ -159,10 +159,8 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
     import torch
     from accelerate import PartialState
 
-    from evals.metbench_run import held_out_fingerprints
     from train import stages
     from train.compute import ledger
-    from train.data import TaskPool
     from train.hooks import evaluate
 
     state = PartialState()
@@ -182,10 +180,7 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
         if not (out / "config.json").exists():
             (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
     device = "cuda" if torch.cuda.is_available() else "cpu"
-    chat = stages.has_chat_template(base)
-    pool = TaskPool(
-        cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval.metbench_options()), chat
-    )
+    pool = stages.task_pool(cfg, stages.has_chat_template(base))
 
     if cfg.eval.on_start and state.is_main_process and not _eval_done(out, "base"):
         evaluate(cfg, out, "base", base, device=device)

@@ -43,6 +43,24 @@ def max_actions(cfg: TrainConfig) -> int:
     return max(max(ActionCounts.parse(p).values) for p in pools)
 
 
+def task_pool(cfg: TrainConfig, chat: bool = False) -> TaskPool:
+    """The run's task pool: records long enough for every stage, held-out inputs excluded."""
+    from evals.metbench_run import held_out_fingerprints
+
+    return TaskPool(
+        cfg.data, max_actions(cfg), held_out_fingerprints(cfg.eval.metbench_options()), chat
+    )
+
+
+def check_tasks(cfg: TrainConfig, pool: TaskPool) -> list[dict]:
+    """The warm start's fixed check tasks (`check_size` at `check_actions`)."""
+    import random
+
+    counts = ActionCounts.parse(cfg.warm_start.check_actions)
+    rng = random.Random(f"warm-check/{cfg.data.seed}")
+    return [pool.task(rng, counts) for _ in range(cfg.warm_start.check_size)]
+
+
 def trainer_options(options: dict) -> dict:
     """TRL keyword arguments of a section, with the settings every stage shares."""
     cpu = not torch.cuda.is_available()
@@ -71,14 +89,10 @@ class AccuracyStop(TrainerCallback):
     Every process scores the same tasks with the same weights, so all stop at the same step."""
 
     def __init__(self, cfg: TrainConfig, pool: TaskPool, out: Path) -> None:
-        import random
-
         self.out = out
         w = cfg.warm_start
         self.every, self.levels = w.check_every, w.stop_levels()
-        counts = ActionCounts.parse(w.check_actions)
-        rng = random.Random(f"warm-check/{cfg.data.seed}")
-        self.tasks = [pool.task(rng, counts) for _ in range(w.check_size)]
+        self.tasks = check_tasks(cfg, pool)
         self.prompts = [pool.prompt(t) for t in self.tasks]
         grpo_rows = [pool.grpo_row(t) for t in self.tasks]
         columns = {k: [r[k] for r in grpo_rows] for k in grpo_rows[0]}
@@ -126,10 +140,11 @@ class AccuracyStop(TrainerCallback):
         return sum(map(sum, right.values())) / len(self.tasks), right
 
 
-def warm_start_rows(cfg: TrainConfig, pool: TaskPool, batch: int) -> list[dict]:
+def warm_start_rows(cfg: TrainConfig, pool: TaskPool) -> list[dict]:
     """The warm start's rows, in training order: `first_steps` steps of `first_actions`
-    tasks, then `actions` tasks, `batch` rows per step."""
+    tasks, then `actions` tasks, `per_device_train_batch_size` rows per step."""
     w = cfg.warm_start
+    batch = w.options["per_device_train_batch_size"]
     first = sft_rows(
         pool,
         ActionCounts.parse(w.first_actions),
@@ -170,10 +185,9 @@ def warm_start(
     w = cfg.warm_start
     options = trainer_options({"seed": cfg.data.seed, **w.options})
     ckpt_dir = out / "warm-start-checkpoints"
-    batch = options["per_device_train_batch_size"]
     if cfg.warm_start_order():
         options["train_sampling_strategy"] = "sequential"
-    rows = warm_start_rows(cfg, pool, batch)
+    rows = warm_start_rows(cfg, pool)
     args = SFTConfig(
         output_dir=str(ckpt_dir),
         max_steps=w.steps,
