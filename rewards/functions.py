@@ -96,7 +96,9 @@ def _format(text: str, row: dict, scorer: Scorer) -> float:
     return 1.0 if metbench.FINAL_ANSWER.search(last) else 0.0
 
 
-def _trace(text: str, row: dict, scorer: Scorer) -> float | None:
+def trace_score(text: str, row: dict, scorer: Scorer) -> float | None:
+    """The domain's trace score of a completion; None when the domain has no trace checker
+    or the row lacks a field it reads."""
     if scorer.trace is None or not all(row.get(f) for f in scorer.trace_fields):
         return None
     return scorer.trace(text, row)
@@ -122,7 +124,7 @@ def _parsed(text: str, row: dict, scorer: Scorer) -> float:
 REWARDS: dict[str, tuple[Callable[[str, dict, Scorer], float | None], float | None]] = {
     "correctness": (_correctness, 0.0),
     "partial_credit": (lambda t, r, s: _correctness(t, r, s, partial=True), 0.0),
-    "trace": (_trace, None),
+    "trace": (trace_score, None),
     "format": (_format, 0.0),
     "official_score": (_official, 0.0),
     "parsed": (_parsed, 0.0),

@@ -2,7 +2,9 @@
 
 import random
 
-from data_gen.domain import scorer_for
+import pytest
+
+from data_gen.domain import domains, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.metbench_run import held_out_fingerprints
 from rewards.functions import reward_func
@@ -37,6 +39,22 @@ def test_pool_mixes_minecraft_with_shell_and_rewards_score_both():
             assert "Choice" not in row["prompt"] and task["action"] in row["prompt"]
             assert all(c in row["prompt"] for c in task["candidate_states"])
     assert len(held) == 40
+
+
+@pytest.mark.parametrize(
+    "name", sorted(n for n, spec in domains().items() if spec.scorer.trace is not None)
+)
+def test_the_trace_reward_scores_each_domain_from_its_grpo_row(name):
+    """A GRPO row carries every field the domain's trace checker reads, so the trace reward
+    (and the warm start's `stop_on: trace`) scores the trace instead of skipping the row."""
+    pool = TaskPool(DataSection(tasks=[TaskSource(domain=name)], records=50), 3, set())
+    task = pool.task(random.Random(0), ActionCounts.parse("3"))
+    row = pool.grpo_row(task)
+    columns = {k: [v] for k, v in row.items() if k != "prompt"}
+    oracle = pool.sft_row(task)["completion"]
+    trace = reward_func("trace", scorer_for)
+    assert trace([row["prompt"]], [oracle], **columns) == [1.0]
+    assert trace([row["prompt"]], [oracle.splitlines()[-1]], **columns) != [1.0]
 
 
 def test_one_domain_batches_give_each_generation_batch_one_domain():

@@ -188,6 +188,7 @@ class MinecraftDomain(Domain):
         trace_fields=("initial_state", "candidate_states", "target"),
     )
     has_actions = False
+    row_fields = ("candidate_states",)  # the trace checker's
     paper_style = "chain-of-thought"
     hub = ("vanyacohen/MET-Bench-Minecraft", "26a94db00630b8ba25f2b23e0db21feffe1f602a")
     hub_image_columns = (("image_initial_state", "image"), ("image_candidate_states", "images"))
