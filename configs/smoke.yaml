@@ -15,7 +15,7 @@ data:
 warm_start:
   {steps: 20, per_device_train_batch_size: 16, learning_rate: 0.003, actions: "1..3",
    stop_accuracy: {shell: 1.0, procedure: 1.0}, check_every: 10, check_size: 10, check_actions: 2,
-   one_domain_batches: true}
+   one_domain_batches: true, stop_on: trace}
 grpo:
   steps: 4
   learning_rate: 0.001

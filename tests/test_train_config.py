@@ -48,6 +48,7 @@ BAD = [
     ("warm_start: {stop_accuracy: {chess: 0.5}}\n", "stop_accuracy.chess: not trained"),
     ("warm_start: {stop_accuracy: {}}\n", "name at least one domain"),
     ("warm_start: {stop_accuracy: {shell: high}}\n", "stop_accuracy.shell must be a number"),
+    ("warm_start: {stop_on: lines}\n", "warm_start.stop_on"),
     ("data: {tasks: [{domain: shell, from_step: 5}]}\n", "at least one source needs from_step 0"),
     (
         "data: {tasks: [{domain: shell}, {domain: boxes, from_step: 5000}]}\n",
@@ -214,6 +215,35 @@ def test_stop_levels_per_domain_wait_for_every_named_domain():
     assert not levels_reached({"shell": 0.5, "procedure": 0.5}, 0.5, right)  # shell is at 0.25
     assert levels_reached({"shell": 0.25, "procedure": 0.75}, 0.5, right)
     assert not levels_reached({"boxes": 0.1}, 0.5, right)  # no check task of boxes: not reached
+
+
+def test_a_trace_stop_counts_a_check_task_only_when_its_trace_is_written_in_full():
+    from data_gen.domain import get_domain
+    from train.stages import check_right
+
+    spec = get_domain("shell")
+    task = spec.cut(next(iter(spec.generate(spec.config(), "train", 0, 1))), 3)
+    row = {
+        "domain": "shell",
+        "target": str(task["target"]),
+        **{k: task[k] for k in ("actions", "states", "initial_state") if k in task},
+    }
+    oracle = spec.write_trace(task)
+    bare = oracle.splitlines()[-1]  # the right FINAL ANSWER line, no trace
+    wrong_line = oracle.replace(oracle.splitlines()[0], "1. nothing here")
+    wrong_answer = oracle.rsplit(":", 1)[0] + f": {int(task['target']) % 3 + 1}"
+    assert [check_right(t, row, "answer") for t in (oracle, bare, wrong_line, wrong_answer)] == [
+        True,
+        True,
+        True,
+        False,
+    ]
+    assert [check_right(t, row, "trace") for t in (oracle, bare, wrong_line, wrong_answer)] == [
+        True,
+        False,
+        False,
+        False,
+    ]
 
 
 def test_warm_start_rows_keep_their_order_for_each_option_that_needs_it():

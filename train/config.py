@@ -194,6 +194,10 @@ class WarmStartSection:
     # mean over every check task; a mapping (domain: level) stops once every named domain is
     # at its own level, so a domain that starts at its majority answer cannot stop the rest.
     stop_accuracy: float | dict[str, float] | None = None
+    # what a check task needs to count as right: the answer, or the answer and every line of
+    # its trace (a model that answers right without writing its trace does not stop the warm
+    # start; domains without a trace checker are judged on the answer)
+    stop_on: Literal["answer", "trace"] = "answer"
     check_every: int = 100
     check_actions: int = 10
     check_size: int = 64

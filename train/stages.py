@@ -18,7 +18,7 @@ from data_gen.tasks import ActionCounts
 from evals.models import processing_class
 from evals.rundir import CONTROL_DIR
 from evals.training_report import sampled_completions
-from rewards.functions import build_rewards, completion_text, rows_from_columns
+from rewards.functions import build_rewards, completion_text, rows_from_columns, trace_score
 from train.checkpoints import checkpoint_step, checkpoints
 from train.compute import CLOCK, ledger
 from train.config import TrainConfig
@@ -91,7 +91,7 @@ class AccuracyStop(TrainerCallback):
     def __init__(self, cfg: TrainConfig, pool: TaskPool, out: Path) -> None:
         self.out = out
         w = cfg.warm_start
-        self.every, self.levels = w.check_every, w.stop_levels()
+        self.every, self.levels, self.stop_on = w.check_every, w.stop_levels(), w.stop_on
         self.tasks = check_tasks(cfg, pool)
         self.prompts = [pool.prompt(t) for t in self.tasks]
         grpo_rows = [pool.grpo_row(t) for t in self.tasks]
@@ -112,7 +112,8 @@ class AccuracyStop(TrainerCallback):
                 "warm-start", step=state.global_step, check_accuracy=each
             )
             print(
-                f"warm start: step {state.global_step}, training-task accuracy {accuracy:.3f} "
+                f"warm start: step {state.global_step}, training-task accuracy"
+                f"{' (exact trace)' if self.stop_on == 'trace' else ''} {accuracy:.3f} "
                 f"({', '.join(f'{d} {a:.2f}' for d, a in each.items())}); "
                 f"{point['cpu_s'] / 60:.1f} CPU-min, {point['wall_s'] / 60:.1f} min training",
                 flush=True,
@@ -134,10 +135,20 @@ class AccuracyStop(TrainerCallback):
         model.train(was_training)
         right: dict[str, list[bool]] = {}
         for task, row, out in zip(self.tasks, self.rows, outputs, strict=True):
-            answer = scorer_for(row).parse(out.get("response", ""), row)
-            ok = answer is not None and bool(scorer_for(row).correct(answer, row))
+            ok = check_right(out.get("response", ""), row, self.stop_on)
             right.setdefault(task["domain"], []).append(ok)
         return sum(map(sum, right.values())) / len(self.tasks), right
+
+
+def check_right(text: str, row: dict, stop_on: str) -> bool:
+    """A warm-start check task's verdict: the answer right and, with `stop_on: trace`, every
+    line of the trace as well (a domain without a trace checker is judged on its answer)."""
+    scorer = scorer_for(row)
+    answer = scorer.parse(text, row)
+    if answer is None or not scorer.correct(answer, row):
+        return False
+    score = trace_score(text, row, scorer) if stop_on == "trace" else None
+    return score is None or score >= 1.0
 
 
 def warm_start_rows(cfg: TrainConfig, pool: TaskPool) -> list[dict]:
