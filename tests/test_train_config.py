@@ -218,17 +218,19 @@ def test_stop_levels_per_domain_wait_for_every_named_domain():
 
 
 def test_a_trace_stop_counts_a_check_task_only_when_its_trace_is_written_in_full():
+    import random
+
     from data_gen.domain import get_domain
+    from data_gen.tasks import ActionCounts
+    from rewards.functions import rows_from_columns
+    from train.config import DataSection, TaskSource
+    from train.data import TaskPool
     from train.stages import check_right
 
-    spec = get_domain("shell")
-    task = spec.cut(next(iter(spec.generate(spec.config(), "train", 0, 1))), 3)
-    row = {
-        "domain": "shell",
-        "target": str(task["target"]),
-        **{k: task[k] for k in ("actions", "states", "initial_state") if k in task},
-    }
-    oracle = spec.write_trace(task)
+    pool = TaskPool(DataSection(tasks=[TaskSource(domain="shell")], records=20), 3, set())
+    task = pool.task(random.Random(0), ActionCounts.parse("3"))
+    row = rows_from_columns(1, {k: [v] for k, v in pool.grpo_row(task).items()})[0]  # as the check
+    oracle = get_domain("shell").write_trace(task)
     bare = oracle.splitlines()[-1]  # the right FINAL ANSWER line, no trace
     wrong_line = oracle.replace(oracle.splitlines()[0], "1. nothing here")
     wrong_answer = oracle.rsplit(":", 1)[0] + f": {int(task['target']) % 3 + 1}"
