@@ -12,7 +12,6 @@ from tqdm import tqdm
 from common.cli import OneLineParser, exit_on_signals
 from common.config import add_arguments, from_namespace
 from common.errors import ConfigError, DataError
-from data_gen import procedures
 from data_gen.domain import domains, get_domain
 from data_gen.records import FORMATS, infer_format, write_records
 
@@ -38,7 +37,6 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(handler=_records)
     for domain in domains().values():
         domain.add_commands(sub)
-    procedures.add_commands(sub)
     return parser
 
 

@@ -3,19 +3,14 @@ dependency questions from any step DAG (a pair is dependent iff a directed path 
 
 from __future__ import annotations
 
-import argparse
-import json
 import random
-import sys
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-from common.config import check_range
 from common.errors import ConfigError, DataError
 from common.text import text_key
-from data_gen.records import read_records, record_int, write_records
+from data_gen.records import record_int
 from rewards.catbench import SETTINGS
 from rewards.catbench import direction as question_direction
 
@@ -274,52 +269,3 @@ def compare_labels(dags: Iterable[StepDAG], rows: Iterable[dict]) -> dict:
                 }
             )
     return {"agree": agree, "n": n, "rate": agree / max(n, 1), "disagreements": disagreements}
-
-
-# --- commands --------------------------------------------------------------------------------
-
-
-def _procedures(args: argparse.Namespace) -> str:
-    dags = load_erfgc_dir(args.erfgc)
-    rows = questions(dags, balance=args.balance, seed=args.seed)
-    count = write_records(rows, args.out, inputs=[args.erfgc, args.check])
-    flagged = sum(1 for d in dags if d.backward_edges)
-    message = f"wrote {count} questions from {len(dags)} plans to {args.out}"
-    message += f" ({flagged} plans have backward edges)"
-    if args.check:
-        report = compare_labels(dags, read_records(args.check))
-        for item in report["disagreements"]:
-            print(json.dumps(item), file=sys.stderr)
-        message += f"; labels agree on {report['agree']}/{report['n']} ({report['rate']:.2%})"
-    return message
-
-
-def _crafting(args: argparse.Namespace) -> str:
-    from data_gen.domains.minecraft import questions as mc
-
-    check_range("--n", args.n, 1, 10_000_000)
-    plans = [
-        mc.crafting_dag(mc.sim_episode("train", args.seed, j, args.goal, 0.0))
-        for j in range(args.n)
-    ]
-    count = write_records(questions(plans), args.out)
-    return f"wrote {count} questions from {args.n} crafting plans to {args.out}"
-
-
-def add_commands(sub: Any) -> None:
-    from data_gen.domains.minecraft.domain import GOAL_CHOICES
-
-    p = sub.add_parser("procedures", help="CaT-Bench questions from recipe flow graphs")
-    p.add_argument("--erfgc", required=True, help="folder of .list/.flow files")
-    p.add_argument("--out", required=True)
-    p.add_argument("--balance", action="store_true", help="sample dependent pairs to match")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--check", help="CaT-Bench questions to compare labels with (erfgc_recipe)")
-    p.set_defaults(handler=_procedures)
-
-    p = sub.add_parser("crafting-deps", help="CaT-Bench questions from crafting plans")
-    p.add_argument("--n", type=int, required=True, help="number of plans")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--goal", choices=GOAL_CHOICES, default=None, help="default: one per plan")
-    p.add_argument("--out", required=True)
-    p.set_defaults(handler=_crafting)

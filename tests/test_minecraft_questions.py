@@ -9,6 +9,7 @@ import pytest
 from data_gen.domain import get_domain, scorer_for, task_messages
 from data_gen.domains.minecraft import mclog, questions
 from data_gen.domains.minecraft.domain import MinecraftConfig, generate
+from data_gen.domains.minecraft.plans import crafting_dag
 from data_gen.domains.minecraft.questions import sim_episode, state_json
 from data_gen.domains.minecraft.sim import OFFSETS, facing, norm_yaw
 from data_gen.domains.minecraft.trace import change
@@ -138,7 +139,7 @@ def test_final_counts_agree_with_the_next_snapshot():
 @pytest.mark.parametrize("goal", ["stone_pickaxe", "iron_pickaxe"])
 def test_crafting_plans_become_step_dags(goal):
     ep = sim_episode("train", 0, 0, goal, 0.0)
-    dag = questions.crafting_dag(ep)
+    dag = crafting_dag(ep)
     steps = dag.steps
     dep = dag.dependent_pairs()
     table = steps.index("Place crafting table.")

@@ -6,23 +6,32 @@ plan i, dependent or not with equal odds."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import json
 import random
 import re
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
+from common.config import check_range
 from common.errors import ConfigError
 from data_gen.domain import Domain
-from data_gen.domains.minecraft.domain import MinecraftConfig
+from data_gen.domains.minecraft.domain import GOAL_CHOICES, MinecraftConfig
+from data_gen.domains.minecraft.plans import crafting_dag
+from data_gen.domains.minecraft.questions import sim_episode
 from data_gen.procedures import (
     QUESTION_FIELDS,
     asked_order,
     catbench_prompt,
     check_question,
+    compare_labels,
+    load_erfgc_dir,
     questions,
 )
-from data_gen.records import fingerprint
+from data_gen.records import fingerprint, read_records, write_records
 from rewards.catbench import direction
 from rewards.scorers import CATBENCH
 from rewards.trace import step_score
@@ -40,8 +49,6 @@ class ProcedureConfig(MinecraftConfig):
 def generate(
     config: ProcedureConfig, split: str, seed: int, n: int, start: int = 0
 ) -> Iterator[dict]:
-    from data_gen.domains.minecraft.questions import crafting_dag, sim_episode
-
     config.validate()
     for idx in range(start, start + n):
         rng = random.Random(f"{NAME}/{split}/{seed}/{idx}")
@@ -77,6 +84,30 @@ def check_trace(text: str, row: dict) -> float | None:
     slot = {number: k for k, (number, _) in enumerate(asked, 1)}
     written = ((slot.get(int(m[1]), -int(m[1])), m[2].strip()) for m in _STEP.finditer(text))
     return step_score(written, [text for _, text in asked])
+
+
+def _procedures(args: argparse.Namespace) -> str:
+    dags = load_erfgc_dir(args.erfgc)
+    rows = questions(dags, balance=args.balance, seed=args.seed)
+    count = write_records(rows, args.out, inputs=[args.erfgc, args.check])
+    flagged = sum(1 for d in dags if d.backward_edges)
+    message = f"wrote {count} questions from {len(dags)} plans to {args.out}"
+    message += f" ({flagged} plans have backward edges)"
+    if args.check:
+        report = compare_labels(dags, read_records(args.check))
+        for item in report["disagreements"]:
+            print(json.dumps(item), file=sys.stderr)
+        message += f"; labels agree on {report['agree']}/{report['n']} ({report['rate']:.2%})"
+    return message
+
+
+def _crafting(args: argparse.Namespace) -> str:
+    check_range("--n", args.n, 1, 10_000_000)
+    plans = [
+        crafting_dag(sim_episode("train", args.seed, j, args.goal, 0.0)) for j in range(args.n)
+    ]
+    count = write_records(questions(plans), args.out)
+    return f"wrote {count} questions from {args.n} crafting plans to {args.out}"
 
 
 class ProcedureDomain(Domain):
@@ -119,6 +150,22 @@ class ProcedureDomain(Domain):
     def tokenizer_texts(self) -> list[str]:
         rows = self.generate(ProcedureConfig(), "train", 0, self.tokenizer_records)
         return [text for row in rows for text in (self.training_prompt(row), "Yes. No.")]
+
+    def add_commands(self, sub: Any) -> None:
+        p = sub.add_parser("procedures", help="CaT-Bench questions from recipe flow graphs")
+        p.add_argument("--erfgc", required=True, help="folder of .list/.flow files")
+        p.add_argument("--out", required=True)
+        p.add_argument("--balance", action="store_true", help="sample dependent pairs to match")
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--check", help="CaT-Bench questions to compare labels with (erfgc_recipe)")
+        p.set_defaults(handler=_procedures)
+
+        p = sub.add_parser("crafting-deps", help="CaT-Bench questions from crafting plans")
+        p.add_argument("--n", type=int, required=True, help="number of plans")
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--goal", choices=GOAL_CHOICES, default=None, help="default: one per plan")
+        p.add_argument("--out", required=True)
+        p.set_defaults(handler=_crafting)
 
 
 DOMAIN = ProcedureDomain()
