@@ -7,14 +7,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from common.files import read_json_object
-from evals.report import collect, main_keys
+from evals.summaries import collect, fmt_ci, main_keys
 
 
 def _cell(s: dict | None) -> str:
-    if not s or s.get("accuracy") is None:
-        return ""
-    low, high = s.get("accuracy_ci_lower"), s.get("accuracy_ci_upper")
-    return f"{s['accuracy']:.3f}" + (f" [{low:.3f}, {high:.3f}]" if low is not None else "")
+    return "" if not s or s.get("accuracy") is None else fmt_ci(s)
 
 
 def write_model_card(out: Path, model_name: str, base_path: str, report: Path) -> Path:

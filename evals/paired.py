@@ -7,8 +7,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from data_gen.domain import get_domain, scorer_for
-from evals.report import KEY
 from evals.rundir import RunDir
+from evals.summaries import KEY
 from rewards import perception
 from rewards.stats import Paired, paired
 

@@ -8,16 +8,22 @@ of actions, and CaT-Bench P/R/F1 and temporal consistency per run.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
-from common.errors import DataError
 from common.files import read_json_object
-from evals.rundir import CONTROL_DIR
+from evals import training_report as tr
+from evals.plots import error_bars, save_accuracy_plot
+from evals.summaries import (
+    KEY,
+    bounds,
+    collect,
+    fmt_ci,
+    main_keys,
+    markdown_table,
+    metbench_keys,
+)
+from evals.transfer import transfer_lines
 from rewards.perception import TASK as PERCEPTION
-
-KEY = re.compile(r"^(?P<task>[^/]+/[^@]+)(?:@(?P<n>\d+))?$")
-
 
 # MET-Bench's published text accuracies at 10 actions, chain-of-thought prompting (project
 # page; ../shared/specs/metbench.md section 9). No accuracy-vs-actions curve is published.
@@ -28,111 +34,25 @@ REFERENCE = {
 REFERENCE_ACTIONS = 10
 
 
-def _order(name: str) -> tuple:
-    if name == "base":
-        return (0, 0)
-    if name == "warm-start":
-        return (1, 0)
-    match = re.fullmatch(r"checkpoint-(\d+)", name)
-    if match:
-        return (2, int(match.group(1)))
-    return (3, 0) if name == "final" else (4, name)
-
-
-def collect(dirs: list[str | Path]) -> list[tuple[str, dict]]:
-    """(label, summaries) per run, in order: each DIR, or each of its evals/* subfolders."""
-    runs = []
-    for d in map(Path, dirs):
-        if (d / "summary.json").exists():
-            runs.append((d.name, _load(d / "summary.json")))
-        elif (d / "evals").is_dir():
-            subs = [s for s in (d / "evals").iterdir() if (s / "summary.json").exists()]
-            prefix = f"{d.name}:" if len(dirs) > 1 else ""
-            for sub in sorted(subs, key=lambda s: _order(s.name)):
-                runs.append((prefix + sub.name, _load(sub / "summary.json")))
-            control = d / CONTROL_DIR / "evals" / "final" / "summary.json"
-            if control.exists():
-                runs.append((f"{prefix}{CONTROL_DIR}:final", _load(control)))
-        else:
-            raise DataError(f"{d}: no summary.json and no evals/*/summary.json")
-    if not runs:
-        raise DataError("nothing to report")
-    return runs
-
-
-def _load(path: Path) -> dict:
-    """A summary.json: task key -> task summary, each checked before any report uses it."""
-    data = read_json_object(path)
-    for key, task in data.items():
-        if not KEY.match(key):
-            raise DataError(f"{path}: {key!r} is not a task key (domain/modality[@N])")
-        if not isinstance(task, dict):
-            raise DataError(f"{path}: {key} is not a task summary (a JSON object)")
-        for field in ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper"):
-            value = task.get(field)
-            if value is not None and (
-                isinstance(value, bool) or not isinstance(value, int | float)
-            ):
-                raise DataError(f"{path}: {key}.{field} is not a number ({value!r})")
-    return data
-
-
-def _metbench_keys(runs: list[tuple[str, dict]]) -> list[str]:
-    keys = {k for _, s in runs for k in s if not k.startswith("catbench/")}
-    return sorted(keys, key=lambda k: (KEY.match(k)["task"], int(KEY.match(k)["n"] or 0)))
-
-
-def main_keys(runs: list[tuple[str, dict]], actions: list[int] | None = None) -> list[str]:
-    """MET-Bench keys at the main numbers of actions (all keys when `actions` is None)."""
-    keys = _metbench_keys(runs)
-    if actions is None:
-        return keys
-    return [k for k in keys if KEY.match(k)["n"] is None or int(KEY.match(k)["n"]) in actions]
-
-
-def fmt_ci(s: dict) -> str:
-    if s.get("accuracy") is None:
-        return "no scored rows"
-    low, high = s.get("accuracy_ci_lower"), s.get("accuracy_ci_upper")
-    ci = f" [{low:.3f}, {high:.3f}]" if low is not None else ""
-    return f"{s['accuracy']:.3f}{ci}"
-
-
 def _plot_accuracy(runs, keys, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(keys) * max(1, len(runs)) / 2), 4))
     width = 0.8 / len(runs)
     for r, (label, summaries) in enumerate(runs):
-        xs, ys, err = [], [], [[], []]
-        for i, key in enumerate(keys):
-            s = summaries.get(key)
-            if s is None or s.get("accuracy") is None:
-                continue
-            xs.append(i + r * width)
-            ys.append(s["accuracy"])
-            low = s.get("accuracy_ci_lower")
-            high = s.get("accuracy_ci_upper")
-            err[0].append(max(0.0, s["accuracy"] - (low if low is not None else s["accuracy"])))
-            err[1].append(max(0.0, (high if high is not None else s["accuracy"]) - s["accuracy"]))
-        ax.bar(xs, ys, width, yerr=err, capsize=3, label=label)
+        shown = [
+            (i, summaries[key])
+            for i, key in enumerate(keys)
+            if summaries.get(key, {}).get("accuracy") is not None
+        ]
+        xs = [i + r * width for i, _ in shown]
+        cells = [s for _, s in shown]
+        ys = [s["accuracy"] for s in cells]
+        ax.bar(xs, ys, width, yerr=error_bars(cells), capsize=3, label=label)
     ax.set_xticks(
         [i + width * (len(runs) - 1) / 2 for i in range(len(keys))], keys, rotation=30, ha="right"
     )
     save_accuracy_plot(fig, ax, "MET-Bench accuracy", path)
-
-
-def save_accuracy_plot(fig, ax, title: str, path: Path) -> None:
-    """Accuracy axes (0 to 1, the 95% CI label), the title and legend; saved and closed."""
-    import matplotlib.pyplot as plt
-
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("accuracy (95% CI)")
-    ax.set_title(title)
-    ax.legend(fontsize="small")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _plot_sweep(runs, keys, path: Path) -> bool:
@@ -157,19 +77,7 @@ def _plot_sweep(runs, keys, path: Path) -> bool:
             if not pts:
                 continue
             x = [n for n, _ in pts]
-            y = [s["accuracy"] for _, s in pts]
-            low = [
-                s.get("accuracy_ci_lower")
-                if s.get("accuracy_ci_lower") is not None
-                else s["accuracy"]
-                for _, s in pts
-            ]
-            high = [
-                s.get("accuracy_ci_upper")
-                if s.get("accuracy_ci_upper") is not None
-                else s["accuracy"]
-                for _, s in pts
-            ]
+            y, low, high = zip(*(bounds(s) for _, s in pts), strict=True)
             ax.plot(x, y, marker="o", label=label)
             ax.fill_between(x, low, high, alpha=0.15)
         last = runs[-1][1]
@@ -251,8 +159,6 @@ def _plot_catbench(runs, keys, path: Path) -> None:
 
 def _training_lines(run_dir: Path, runs: list[tuple[str, dict]], out_dir: Path) -> list[str]:
     """Curves over checkpoints, verdicts, rewards and sample completions of a training run."""
-    from evals import training_report as tr
-
     actions = read_json_object(run_dir / "config.json", default={}).get("eval", {}).get("actions")
     keys = main_keys(runs, actions)
     lines: list[str] = []
@@ -310,12 +216,6 @@ def _perception_lines(runs: list[tuple[str, dict]], keys: list[str]) -> list[str
     ]
 
 
-def markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
-    """The lines of a Markdown table."""
-    lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
-    return lines + ["| " + " | ".join(row) + " |" for row in rows]
-
-
 def write_report(dirs: list[str], out: str | None = None) -> Path:
     import matplotlib
 
@@ -324,7 +224,7 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
     out_dir = Path(out or dirs[0])
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = ["# Evaluation report", "", "Runs: " + ", ".join(f"`{label}`" for label, _ in runs), ""]
-    keys = _metbench_keys(runs)
+    keys = metbench_keys(runs)
     training = len(dirs) == 1 and (Path(dirs[0]) / "evals").is_dir()
     if training:
         lines += _training_lines(Path(dirs[0]), runs, out_dir)
@@ -397,8 +297,6 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
                         f"{m['yes_rate']:.3f} | {m['n']} |"
                     )
         lines += ["", "![CaT-Bench](catbench.png)", ""]
-    from evals.transfer import transfer_lines
-
     lines += transfer_lines(dirs, out_dir)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))

@@ -12,8 +12,8 @@ from pathlib import Path
 
 from common.files import read_json_object
 from evals.paired import cell, compare_baseline, compare_evals, rows_file
-from evals.report import collect, fmt_ci
 from evals.rundir import CONTROL_DIR, compute_points
+from evals.summaries import bounds, collect, fmt_ci
 
 _STEP = re.compile(r"checkpoint-(\d+)")
 
@@ -41,15 +41,9 @@ def curve(folder: Path) -> list[tuple[int, dict]]:
     return [(step, summaries(path)) for step, path in eval_folders(folder)]
 
 
-def _bounds(s: dict) -> tuple[float, float, float]:
-    acc = s["accuracy"]
-    low, high = s.get("accuracy_ci_lower"), s.get("accuracy_ci_upper")
-    return acc, acc if low is None else low, acc if high is None else high
-
-
 def _series(points: list[tuple[int, dict]], key: str) -> list[tuple[int, float, float, float]]:
     return [
-        (step, *_bounds(s[key])) for step, s in points if s.get(key, {}).get("accuracy") is not None
+        (step, *bounds(s[key])) for step, s in points if s.get(key, {}).get("accuracy") is not None
     ]
 
 

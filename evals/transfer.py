@@ -11,7 +11,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from evals.report import KEY, fmt_ci, save_accuracy_plot
+from evals.plots import error_bars, save_accuracy_plot
+from evals.summaries import KEY, fmt_ci
 from rewards.perception import TASK
 
 STAGES = ("warm-start", "final")
@@ -91,19 +92,15 @@ def _plot(columns: list[str], rows: list[tuple[str, str, dict]], path: Path) -> 
     fig, ax = plt.subplots(figsize=(max(5, 1.6 * len(finals) * len(columns) / 2), 3.8))
     width = 0.8 / len(columns)
     for c, key in enumerate(columns):
-        xs, ys, err = [], [], [[], []]
-        for r, (_, s) in enumerate(finals):
-            cell = s.get(key) or {}
-            if cell.get("accuracy") is None:
-                continue
-            acc = cell["accuracy"]
-            low, high = cell.get("accuracy_ci_lower"), cell.get("accuracy_ci_upper")
-            low, high = (acc, acc) if low is None or high is None else (low, high)
-            xs.append(r + c * width)
-            ys.append(acc)
-            err[0].append(max(0.0, acc - low))
-            err[1].append(max(0.0, high - acc))
-        ax.bar(xs, ys, width, yerr=err, capsize=3, label=f"judged on {key}")
+        shown = [
+            (r, s[key])
+            for r, (_, s) in enumerate(finals)
+            if (s.get(key) or {}).get("accuracy") is not None
+        ]
+        cells = [cell for _, cell in shown]
+        xs = [r + c * width for r, _ in shown]
+        ys = [cell["accuracy"] for cell in cells]
+        ax.bar(xs, ys, width, yerr=error_bars(cells), capsize=3, label=f"judged on {key}")
     for domain, level in _baselines(columns, rows).items():
         ax.axhline(level, color="grey", linestyle="--", linewidth=1)
         left = ax.get_xlim()[0]
