@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 import json
 from pathlib import Path
 
@@ -120,31 +119,6 @@ def test_bad_options_give_one_line_errors(name, tmp_path, capsys):
     assert data_gen_main([name, "--split", "test", "--n", "2", option, value, "--out", out]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("error:") for line in err)
-
-
-def _project_imports(path: Path) -> set[str]:
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            names.update(a.name.split(".")[0] for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
-            names.add(node.module.split(".")[0])
-    return names & {"common", "data_gen", "rewards", "evals", "train"}
-
-
-@pytest.mark.parametrize(
-    "package,allowed",
-    [
-        ("common", {"common"}),
-        ("rewards", {"rewards", "common"}),
-        ("data_gen", {"data_gen", "rewards", "common"}),
-        ("evals", {"evals", "data_gen", "rewards", "common"}),
-    ],
-)
-def test_imports_run_one_way(package, allowed):
-    for path in sorted((ROOT / package).rglob("*.py")):
-        extra = _project_imports(path) - allowed
-        assert not extra, f"{path.relative_to(ROOT)} imports {sorted(extra)}"
 
 
 def test_no_name_switch_outside_the_domain_modules():

@@ -1,0 +1,90 @@
+"""How the project's files depend on one another: imports run one way between packages, and
+no two project modules import each other, directly or through others (function-level
+imports included)."""
+
+from __future__ import annotations
+
+import ast
+import graphlib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("common", "data_gen", "rewards", "evals", "train")
+
+
+def _module(root: Path, path: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imported(tree: ast.AST) -> list[str]:
+    """Every absolute import of a file, as dotted names (`from a import b` gives `a.b`)."""
+    names = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names += [f"{node.module}.{a.name}" for a in node.names]
+    return names
+
+
+def module_graph(root: Path, packages: tuple[str, ...] = PACKAGES) -> dict[str, set[str]]:
+    """Project module -> the project modules it imports (the deepest file a name resolves to)."""
+    files = {_module(root, p): p for pkg in packages for p in (root / pkg).rglob("*.py")}
+
+    def resolve(name: str) -> str | None:
+        while name and name not in files:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph = {}
+    for module, path in files.items():
+        targets = {resolve(name) for name in _imported(ast.parse(path.read_text()))}
+        graph[module] = targets - {None, module}
+    return graph
+
+
+def import_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of the graph (its modules, the first repeated at the end), or None."""
+    try:
+        graphlib.TopologicalSorter(graph).prepare()
+    except graphlib.CycleError as exc:
+        return list(exc.args[1])
+    return None
+
+
+def test_no_import_cycle_between_project_files():
+    cycle = import_cycle(module_graph(ROOT))
+    assert cycle is None, " -> ".join(cycle)
+
+
+def test_a_cycle_through_a_function_level_import_is_found(tmp_path):
+    pkg = tmp_path / "common"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from common.b import thing\n")
+    (pkg / "b.py").write_text("def thing():\n    from common import a\n")
+    (pkg / "c.py").write_text("import common.a\n")
+    graph = module_graph(tmp_path, ("common",))
+    assert graph["common.c"] == {"common.a"}
+    assert sorted(set(import_cycle(graph))) == ["common.a", "common.b"]
+    (pkg / "b.py").write_text("def thing():\n    pass\n")
+    assert import_cycle(module_graph(tmp_path, ("common",))) is None
+
+
+@pytest.mark.parametrize(
+    "package,allowed",
+    [
+        ("common", {"common"}),
+        ("rewards", {"rewards", "common"}),
+        ("data_gen", {"data_gen", "rewards", "common"}),
+        ("evals", {"evals", "data_gen", "rewards", "common"}),
+    ],
+)
+def test_imports_run_one_way(package, allowed):
+    graph = module_graph(ROOT)
+    for module in sorted(m for m in graph if m.split(".")[0] == package):
+        extra = {target.split(".")[0] for target in graph[module]} - allowed
+        assert not extra, f"{module} imports {sorted(extra)}"
