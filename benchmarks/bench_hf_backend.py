@@ -47,7 +47,7 @@ def main() -> None:
         if model is None:
             from train.default_model import build_default_model
 
-            model = str(build_default_model(tmp))
+            model = str(build_default_model(tmp, None, ["shell", "chess"]))
         batch = prompts(args.prompts, args.prompt)
         results, times = {}, {}
         for label, size in (

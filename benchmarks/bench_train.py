@@ -52,7 +52,7 @@ def main() -> None:
 
     tmp = Path(tempfile.mkdtemp())
     if args.model == "embedded":
-        model_dir = str(build_default_model(tmp / "model"))
+        model_dir = str(build_default_model(tmp / "model", None, ["shell", "chess"]))
     else:
         model_dir = resolve_model(args.model)
     tok = AutoTokenizer.from_pretrained(model_dir)

@@ -126,6 +126,14 @@ def from_dict(cls: type[T], data: Any, where: str = "config") -> T:
     if rest is not None:
         check = rest.metadata["rest"]
         kwargs[rest.name] = {k: check(k, data[k], f"{where}.{k}", names) for k in unknown}
+    required = [
+        f.name
+        for f in fields
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    missing = [name for name in required if name not in kwargs]
+    if missing:
+        raise ConfigError(f"{where}: {missing[0]} is required")
     obj = cls(**kwargs)
     validate = getattr(obj, "validate", None)
     if validate is not None:

@@ -46,6 +46,10 @@ class Domain:
     tokenizer_records: ClassVar[int] = 0  # records of this domain in the tokenizer corpus
     record_fields: ClassVar[tuple[str, ...]] = ()  # fields every test record must hold
     perception: ClassVar[Perception | None] = None  # naming one action image, if it has them
+    # MET-Bench's published text accuracies at 10 actions, chain-of-thought prompting, as
+    # (model, accuracy) (project page; ../shared/specs/metbench.md section 9)
+    reference_accuracy: ClassVar[tuple[tuple[str, float], ...]] = ()
+    default: ClassVar[bool] = False  # trained and evaluated when a config names no domain
 
     def generate(
         self, config: Any, split: str, seed: int, n: int, start: int = 0
@@ -249,6 +253,11 @@ def domains() -> dict[str, Domain]:
     if not _REGISTRY:
         _load()
     return _REGISTRY
+
+
+def default_domains() -> list[str]:
+    """The domains a config trains and evaluates when it names none."""
+    return [name for name, spec in domains().items() if spec.default]
 
 
 def get_domain(name: str | Domain) -> Domain:

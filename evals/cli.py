@@ -274,7 +274,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p = met.add_parser("run", help="evaluate a model on MET-Bench")
     _backend_options(p)
-    p.add_argument("--domains", nargs="+", choices=list(domains()), default=["chess", "shell"])
+    published = [name for name, spec in domains().items() if spec.reference_accuracy]
+    p.add_argument("--domains", nargs="+", choices=list(domains()), default=published)
     p.add_argument("--modalities", nargs="+", choices=("text", "image"), default=["text"])
     p.add_argument(
         "--actions",

@@ -374,12 +374,13 @@ def summarize_task(rows: list[dict], spec: Domain) -> dict:
     copied = [dict(r, response=spec.baseline_response(r)) for r in rows if not r.get("error")]
     if copied and copied[0]["response"] is not None:
         base = summarize(copied, spec.scorer)
-        summary["baseline"] = {k: base[k] for k in BASELINE_KEYS if k in base}
+        keys = (*BASELINE_KEYS, *spec.scorer.baseline_extras)
+        summary["baseline"] = {k: base[k] for k in keys if k in base}
     return summary
 
 
 NO_SCORED_ROWS = "no scored rows"
-BASELINE_KEYS = ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper", "changed_square_accuracy")
+BASELINE_KEYS = ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper")
 
 
 def status(completed: int, expected: int) -> str:

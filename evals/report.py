@@ -18,6 +18,7 @@ from evals.summaries import (
     bounds,
     collect,
     fmt_ci,
+    key_domain,
     main_keys,
     markdown_table,
     metbench_keys,
@@ -25,12 +26,8 @@ from evals.summaries import (
 from evals.transfer import transfer_lines
 from rewards.perception import TASK as PERCEPTION
 
-# MET-Bench's published text accuracies at 10 actions, chain-of-thought prompting (project
-# page; ../shared/specs/metbench.md section 9). No accuracy-vs-actions curve is published.
-REFERENCE = {
-    "shell": {"GPT-4o": 0.982, "GPT-4.1": 0.998, "Llama 4 Maverick": 0.770},
-    "chess": {"GPT-4o": 0.942, "GPT-4.1": 0.981, "Llama 4 Maverick": 0.824},
-}
+# the number of actions of MET-Bench's published accuracies (`Domain.reference_accuracy`); no
+# accuracy-vs-actions curve is published
 REFERENCE_ACTIONS = 10
 
 
@@ -94,9 +91,9 @@ def _plot_sweep(runs, keys, path: Path) -> bool:
                 color="black",
                 label="no tracking (copy the start)",
             )
-        domain, _, modality = task.partition("/")
-        if modality == "text" and REFERENCE_ACTIONS in ns:
-            for i, (model, acc) in enumerate(REFERENCE.get(domain, {}).items()):
+        spec = key_domain(task)
+        if task.endswith("/text") and spec and REFERENCE_ACTIONS in ns:
+            for i, (model, acc) in enumerate(spec.reference_accuracy):
                 ax.plot(
                     [REFERENCE_ACTIONS],
                     [acc],
@@ -186,6 +183,36 @@ def _training_lines(run_dir: Path, runs: list[tuple[str, dict]], out_dir: Path) 
     return lines + tr.sample_lines(run_dir, keys)
 
 
+def _extras_cell(task: dict, extras: tuple[tuple[str, str], ...]) -> str:
+    values = [f"{task.get(field, 0):.3f}" for field, _ in extras]
+    return " / ".join([*values, fmt_ci(task["baseline"]) if "baseline" in task else "-"])
+
+
+def _extras_lines(runs: list[tuple[str, dict]], keys: list[str]) -> list[str]:
+    """A table per domain whose scorer reports fields beyond the accuracy (`Scorer.extras`),
+    with the no-tracking baseline's accuracy on the same examples."""
+    lines: list[str] = []
+    by_domain: dict[str, list[str]] = {}
+    for k in keys:
+        spec = key_domain(k)
+        if spec and spec.scorer.extras:
+            by_domain.setdefault(spec.name, []).append(k)
+    for name, extra_keys in by_domain.items():
+        extras = key_domain(extra_keys[0]).scorer.extras
+        rows = [
+            [label, *(_extras_cell(s[k], extras) if k in s else "" for k in extra_keys)]
+            for label, s in runs
+        ]
+        labels = " / ".join(label for _, label in extras)
+        lines += [
+            "",
+            f"{name.capitalize()} extras: {labels} / no-tracking accuracy on the same examples.",
+            "",
+            *markdown_table(["run", *extra_keys], rows),
+        ]
+    return lines
+
+
 def _prf(metrics: dict, cls: str) -> str:
     return "/".join(f"{metrics[cls][x]:.2f}" for x in ("precision", "recall", "f1"))
 
@@ -241,33 +268,7 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
                 [[label, *(fmt_ci(s[k]) if k in s else "" for k in keys)] for label, s in runs],
             ),
         ]
-        chess = [k for k in keys if k.startswith("chess/")]
-        if chess:
-            rows = [
-                [
-                    label,
-                    *(
-                        "{:.3f} / {:.3f} / {:.3f} / {:.3f} / {}".format(
-                            s[k].get("exact_match", 0),
-                            s[k].get("exact_board_match", 0),
-                            s[k].get("changed_square_accuracy", 0),
-                            s[k].get("legal_board_rate", 0),
-                            fmt_ci(s[k]["baseline"]) if "baseline" in s[k] else "-",
-                        )
-                        if k in s
-                        else ""
-                        for k in chess
-                    ),
-                ]
-                for label, s in runs
-            ]
-            lines += [
-                "",
-                "Chess extras: exact FEN / exact board / changed-square accuracy / legal boards "
-                "/ copy-the-start-board square accuracy on the same examples.",
-                "",
-                *markdown_table(["run", *chess], rows),
-            ]
+        lines += _extras_lines(runs, keys)
         lines += _perception_lines(runs, keys)
         lines += ["", "![MET-Bench accuracy](metbench_accuracy.png)", ""]
         sweep_runs = runs

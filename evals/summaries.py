@@ -9,9 +9,16 @@ from pathlib import Path
 
 from common.errors import DataError
 from common.files import read_json_object
+from data_gen.domain import Domain, domains
 from evals.rundir import CONTROL_DIR
 
 KEY = re.compile(r"^(?P<task>[^/]+/[^@]+)(?:@(?P<n>\d+))?$")
+
+
+def key_domain(key: str) -> Domain | None:
+    """The registered domain a task key names (`chess/text@10` -> chess), or None."""
+    m = KEY.match(key)
+    return domains().get(m["task"].partition("/")[0]) if m else None
 
 
 def run_order(name: str) -> tuple:

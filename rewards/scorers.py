@@ -32,6 +32,9 @@ class Scorer:
     trace_fields: tuple[str, ...] = ("actions", "states")  # row fields the trace check reads
     answer_line: bool = True  # the strict format is one FINAL ANSWER line, last
     official_partial: bool = False  # the benchmark's per-example score is the partial credit
+    # summary fields beyond the accuracy, (field, label): reported beside it and logged
+    extras: tuple[tuple[str, str], ...] = ()
+    baseline_extras: tuple[str, ...] = ()  # of those, the ones kept for the no-tracking baseline
 
     def example_metrics(self, row: dict, response: object) -> dict:
         if self.metrics is not None:
@@ -85,6 +88,13 @@ def chess_scorer(trace: Callable[[str, dict], float | None] | None = None) -> Sc
         ci="clustered",
         trace=trace,
         official_partial=True,
+        extras=(
+            ("exact_match", "exact FEN"),
+            ("exact_board_match", "exact board"),
+            ("changed_square_accuracy", "changed-square accuracy"),
+            ("legal_board_rate", "legal boards"),
+        ),
+        baseline_extras=("changed_square_accuracy",),
     )
 
 

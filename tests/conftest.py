@@ -25,7 +25,7 @@ def tiny_model(tmp_path_factory) -> Path:
     config = TinyModelConfig(
         hidden_size=32, layers=1, heads=2, intermediate_size=64, vocab_size=512
     )
-    return build_default_model(path, config)
+    return build_default_model(path, config, ["shell", "chess"])
 
 
 TINY_VLM = {"hidden_size": 32, "layers": 1, "heads": 2, "intermediate_size": 64, "vocab_size": 512}

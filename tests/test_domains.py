@@ -121,22 +121,6 @@ def test_bad_options_give_one_line_errors(name, tmp_path, capsys):
     assert len(err) == 2 and all(line.startswith("error:") for line in err)
 
 
-def test_no_name_switch_outside_the_domain_modules():
-    import re
-    import subprocess
-
-    found = subprocess.run(
-        ["git", "grep", "-nE", r"== *['\"](chess|shell|minecraft|boxes)['\"]"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    ).stdout.splitlines()
-    outside = [
-        line for line in found if not re.match(r"(tests/|data_gen/domains/)", line.split(":")[0])
-    ]
-    assert outside == []
-
-
 @pytest.mark.parametrize("name", NAMES)
 def test_official_score_reward_equals_the_benchmark_per_example_score(name):
     spec = get_domain(name)

@@ -1,14 +1,17 @@
-"""How the project's files depend on one another: imports run one way between packages, and
-no two project modules import each other, directly or through others (function-level
-imports included)."""
+"""How the project's files depend on one another: imports run one way between packages, no
+two project modules import each other, directly or through others (function-level imports
+included), and no file outside a domain's own names that domain."""
 
 from __future__ import annotations
 
 import ast
 import graphlib
+import sys
 from pathlib import Path
 
 import pytest
+
+from data_gen.domain import domains
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("common", "data_gen", "rewards", "evals", "train")
@@ -88,3 +91,61 @@ def test_imports_run_one_way(package, allowed):
     for module in sorted(m for m in graph if m.split(".")[0] == package):
         extra = {target.split(".")[0] for target in graph[module]} - allowed
         assert not extra, f"{module} imports {sorted(extra)}"
+
+
+def _own_files(spec) -> Path:
+    """A domain's own files: its module, or the package whose `domain` module defines it."""
+    path = Path(sys.modules[type(spec).__module__].__file__)
+    return path.parent if path.name == "domain.py" else path
+
+
+def name_leaks(root: Path, owners: dict[str, Path], packages=PACKAGES) -> list[str]:
+    """`file:line: 'text'` for every string in the packages that is a domain's name, or a
+    task key of it (`chess/text`, `shell@5`), outside that domain's own files: a comparison,
+    a `startswith`, an `in (...)`, a mapping key or a default alike."""
+    leaks = []
+    for pkg in packages:
+        for path in sorted((root / pkg).rglob("*.py")):
+            found = []
+            for node in ast.walk(ast.parse(path.read_text())):
+                if not (isinstance(node, ast.Constant) and isinstance(node.value, str)):
+                    continue
+                value = node.value
+                for name, own in owners.items():
+                    named = value == name or value.startswith((f"{name}/", f"{name}@"))
+                    if named and path != own and own not in path.parents:
+                        where = f"{path.relative_to(root)}:{node.lineno}"
+                        found.append((node.lineno, f"{where}: {value!r}"))
+            leaks += [text for _, text in sorted(found)]
+    return leaks
+
+
+def test_no_domain_name_outside_its_own_files():
+    owners = {name: _own_files(spec) for name, spec in domains().items()}
+    assert "procedure" in owners and owners["minecraft"].name == "minecraft"
+    assert name_leaks(ROOT, owners) == []
+
+
+def test_the_name_guard_finds_each_kind_of_use(tmp_path):
+    pkg = tmp_path / "evals"
+    pkg.mkdir()
+    (pkg / "planted.py").write_text(
+        "def f(key, d):\n"
+        "    if key.startswith('chess/'):\n"
+        "        return {'procedure': 1}\n"
+        "    if d in ('boxes', 'other'):\n"
+        "        return f'shell@{key}'\n"
+        "    return d == 'minecraft' or 'a shell game' or 'chessboard/x'\n"
+    )
+    home = tmp_path / "data_gen" / "domains"
+    home.mkdir(parents=True)
+    (home / "boxes.py").write_text("NAME = 'boxes'\n")
+    owners = {n: home / f"{n}.py" for n in ("chess", "procedure", "boxes", "shell", "minecraft")}
+    leaks = name_leaks(tmp_path, owners, ("evals", "data_gen"))
+    assert [leak.split(": ", 1)[1] for leak in leaks] == [
+        "'chess/'",
+        "'procedure'",
+        "'boxes'",
+        "'shell@'",
+        "'minecraft'",
+    ]

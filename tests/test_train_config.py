@@ -36,6 +36,7 @@ BAD = [
     ("curriculum: {levels: ['1..200']}\n", "action counts must lie"),
     ("curriculum: {raise_above: 0.2, lower_below: 0.5}\n", "lower_below < raise_above"),
     ("data: {tasks: [{domain: poker}]}\n", "unknown domain 'poker'"),
+    ("data: {tasks: [{weight: 2}]}\n", "data.tasks[0]: domain is required"),
     ("data: {tasks: [{domain: shell, options: {n_shells: 12}}]}\n", "n_shells"),
     ("eval: {actions: [0]}\n", "eval.actions"),
     ("lora: {target_modules: 7}\n", "lora.target_modules"),

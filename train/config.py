@@ -17,7 +17,7 @@ import yaml
 
 from common.config import check_range, closest, coerce, from_dict
 from common.errors import ConfigError
-from data_gen.domain import domains, get_domain
+from data_gen.domain import default_domains, domains, get_domain
 from data_gen.prompts import MODALITIES
 from data_gen.tasks import ActionCounts
 from evals.catbench_run import CatbenchOptions
@@ -41,7 +41,7 @@ class ModelSection:
 
 @dataclass
 class TaskSource:
-    domain: str = "shell"
+    domain: str
     weight: float = 1.0
     options: dict[str, Any] = field(default_factory=dict)  # the domain's generator config
     # the warm-start step from which this source is drawn (GRPO and the control draw it
@@ -61,7 +61,9 @@ class TaskSource:
 
 @dataclass
 class DataSection:
-    tasks: list[TaskSource] = field(default_factory=lambda: [TaskSource()])
+    tasks: list[TaskSource] = field(
+        default_factory=lambda: [TaskSource(name) for name in default_domains()]
+    )
     prompt: Literal["training", "zero-shot", "chain-of-thought"] = "training"
     # how training tasks show their actions: text, image, or both (each task draws one)
     modalities: list[str] = field(default_factory=lambda: ["text"])
@@ -326,7 +328,7 @@ class CurriculumSection:
 
 @dataclass
 class EvalSection:
-    domains: list[str] = field(default_factory=lambda: ["shell"])
+    domains: list[str] = field(default_factory=default_domains)
     modalities: list[str] = field(default_factory=lambda: ["text"])
     actions: list[int] = field(default_factory=lambda: [10])
     sweep: list[int] = field(default_factory=list)  # extra action counts (length sweep)

@@ -75,7 +75,7 @@ VLM_CHAT_TEMPLATE = (
 )
 
 
-def build_tokenizer(vocab_size: int, names: Sequence[str] = ("shell", "chess")):
+def build_tokenizer(vocab_size: int, names: Sequence[str]):
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
     from transformers import PreTrainedTokenizerFast
 
@@ -107,8 +107,8 @@ def build_tokenizer(vocab_size: int, names: Sequence[str] = ("shell", "chess")):
 
 def build_default_model(
     out_dir: str | Path,
-    config: TinyModelConfig | None = None,
-    domains: Sequence[str] = ("shell", "chess"),
+    config: TinyModelConfig | None,
+    domains: Sequence[str],
 ) -> Path:
     """Write tokenizer + randomly initialised model to `out_dir` (created) and return it;
     the tokenizer is trained on the formats of `domains`. With `config.vision`, the model is

@@ -15,6 +15,7 @@ from evals import catbench_run, metbench_run
 from evals.backends import HFBackend
 from evals.report import write_report
 from evals.rundir import CONTROL_DIR, RunDir
+from evals.summaries import key_domain
 from train.compute import CLOCK, ledger
 from train.config import TrainConfig
 
@@ -85,8 +86,10 @@ def flat_metrics(summary: dict) -> dict[str, float]:
             out[f"eval/{key}/tc"] = s["tc"]
         else:
             out[f"eval/{key}/accuracy"] = s["accuracy"]
-            if "changed_square_accuracy" in s:
-                out[f"eval/{key}/changed_square_accuracy"] = s["changed_square_accuracy"]
+            spec = key_domain(key)
+            for name, _ in spec.scorer.extras if spec else ():
+                if name in s:
+                    out[f"eval/{key}/{name}"] = s[name]
     return out
 
 

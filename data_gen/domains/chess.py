@@ -506,6 +506,7 @@ class ChessDomain(ActionDomain):
     tokenizer_records = 100
     caption = CAPTION
     perception = PERCEPTION
+    reference_accuracy = (("GPT-4o", 0.942), ("GPT-4.1", 0.981), ("Llama 4 Maverick", 0.824))
 
     generate = staticmethod(generate)
     instructions = staticmethod(instructions)

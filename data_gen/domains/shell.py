@@ -226,6 +226,8 @@ class ShellDomain(ActionDomain):
     tokenizer_records = 400
     caption = CAPTION
     perception = PERCEPTION
+    reference_accuracy = (("GPT-4o", 0.982), ("GPT-4.1", 0.998), ("Llama 4 Maverick", 0.770))
+    default = True
 
     generate = staticmethod(generate)
     instructions = staticmethod(instructions)
