@@ -14,6 +14,7 @@ from common.errors import DataError
 
 # Written into every folder output; only a folder holding it may be replaced.
 OUTPUT_MARKER = ".statetrack-output"
+COMPLETE = ".complete"  # in a stage's or an eval's folder once all of its work is written
 
 
 def _inside(path: Path, folder: Path) -> bool:

@@ -10,6 +10,7 @@ import json
 import re
 from pathlib import Path
 
+from common.checkpoints import checkpoints
 from common.files import read_json_object
 from evals.paired import cell, compare_baseline, compare_evals, rows_file
 from evals.rundir import CONTROL_DIR, compute_points
@@ -90,14 +91,7 @@ def plot_curves(out: Path, keys: list[str], path: Path) -> bool:
 def _log_history(folder: Path) -> list[dict]:
     """The trainer's log history: the final state, else the latest checkpoint's."""
     candidates = [folder / "final" / "trainer_state.json", folder / "trainer_state.json"]
-    ckpts = sorted(
-        (
-            p
-            for p in folder.glob("checkpoint-*/trainer_state.json")
-            if _STEP.fullmatch(p.parent.name)
-        ),
-        key=lambda p: int(p.parent.name.split("-")[1]),
-    )
+    ckpts = [p / "trainer_state.json" for p in checkpoints(folder)]
     for path in [*candidates, *reversed(ckpts)]:
         if path.exists():
             try:

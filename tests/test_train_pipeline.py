@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from common.files import COMPLETE
 from evals.metbench_run import held_out_fingerprints
 from train import stages
 from train.config import load_config
@@ -119,10 +120,10 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     assert again.returncode == 2 and "already holds a run" in again.stderr
 
     # the compute-matched control: same warm start, same steps, lr and save steps as GRPO
-    warm = (out / "warm-start" / ".complete").stat().st_mtime_ns
+    warm = (out / "warm-start" / COMPLETE).stat().st_mtime_ns
     control = _train(out, "--control", "sft")
     assert control.returncode == 0, control.stderr[-3000:]
-    assert (out / "warm-start" / ".complete").stat().st_mtime_ns == warm  # reused
+    assert (out / "warm-start" / COMPLETE).stat().st_mtime_ns == warm  # reused
     folder = out / "sft-control"
     for name in ("checkpoint-2", "checkpoint-4", "final"):
         assert sorted(json.loads((folder / "evals" / name / "summary.json").read_text())) == (
@@ -194,13 +195,13 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     marker = _kill_after_checkpoint_2(cmd, out)
     assert marker.exists()
     # the kill may land mid-eval: only evals that finished every task count as done
-    done_before = {p.name for p in (out / "evals").iterdir() if (p / ".complete").exists()}
+    done_before = {p.name for p in (out / "evals").iterdir() if (p / COMPLETE).exists()}
     stamps = {n: (out / "evals" / n / "summary.json").stat().st_mtime_ns for n in done_before}
-    warm = (out / "warm-start" / ".complete").stat().st_mtime_ns
+    warm = (out / "warm-start" / COMPLETE).stat().st_mtime_ns
     resumed = _train(out, "--max-steps", "10", "--resume")
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     # finished work is not redone
-    assert (out / "warm-start" / ".complete").stat().st_mtime_ns == warm
+    assert (out / "warm-start" / COMPLETE).stat().st_mtime_ns == warm
     for name, stamp in stamps.items():
         if name != "final":
             assert (out / "evals" / name / "summary.json").stat().st_mtime_ns == stamp, name

@@ -11,6 +11,7 @@ from typing import Any
 
 from transformers import TrainerCallback
 
+from common.files import COMPLETE
 from evals import catbench_run, metbench_run
 from evals.backends import HFBackend
 from evals.report import write_report
@@ -18,8 +19,6 @@ from evals.rundir import CONTROL_DIR, RunDir
 from evals.summaries import key_domain
 from train.compute import CLOCK, ledger
 from train.config import TrainConfig
-
-COMPLETE = ".complete"
 
 
 def evaluate(

@@ -15,14 +15,13 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
+from common.checkpoints import checkpoint_step, checkpoints
 from common.cli import OneLineParser
 from common.config import config_changes
 from common.errors import ConfigError, DataError
+from common.files import COMPLETE
 from evals.rundir import CONTROL_DIR
-from train.checkpoints import checkpoint_step, checkpoints
 from train.config import EMBEDDED, TrainConfig, load_config
-
-COMPLETE = ".complete"
 
 
 def _eval_done(out: Path, name: str) -> bool:

@@ -11,22 +11,21 @@ from pathlib import Path
 import torch
 from transformers import TrainerCallback
 
+from common.checkpoints import checkpoint_step, checkpoints
 from common.errors import DataError
-from common.files import read_json_object
+from common.files import COMPLETE, read_json_object
 from data_gen.domain import get_domain, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.models import processing_class
 from evals.rundir import CONTROL_DIR
 from evals.training_report import sampled_completions
 from rewards.functions import build_rewards, completion_text, rows_from_columns, trace_score
-from train.checkpoints import checkpoint_step, checkpoints
 from train.compute import CLOCK, ledger
 from train.config import TrainConfig
 from train.curriculum import Curriculum, CurriculumCallback
 from train.data import TaskPool, image_columns, sft_rows, stream
 from train.hooks import EvalHook
 
-COMPLETE = ".complete"
 # checkpoint files only a resumed trainer reads (not part of a saved adapter)
 RESUME_ONLY = ("optimizer.pt", "scheduler.pt", "rng_state*.pth")
 # SFTConfig settings of the control that are not GRPO's

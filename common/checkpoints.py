@@ -1,4 +1,6 @@
-"""The `checkpoint-N` folders a trainer saves, in step order (light: no torch import)."""
+"""The `checkpoint-N` folders a trainer saves, in step order: the one lookup the stages,
+resume and the reports share (light: transformers' own last-checkpoint helper imports
+torch, which a report does not need)."""
 
 from __future__ import annotations
 
