@@ -21,7 +21,7 @@ from data_gen.domains.chess import generate as chess_records
 from data_gen.domains.shell import ShellConfig
 from data_gen.domains.shell import generate as shell_records
 from data_gen.tasks import select_examples
-from evals.backends import HFBackend
+from evals.backends.hf import HFBackend
 
 
 def prompts(total: int, style: str) -> list:

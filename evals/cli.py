@@ -134,7 +134,7 @@ def _check_backend_options(args: argparse.Namespace) -> None:
         except ValueError:
             raise ConfigError("--temperature must be a number in 0..2, or omit") from None
     if args.backend == "api":
-        from evals.backends import check_base_url
+        from evals.backends.api import check_base_url
 
         check_base_url(args.base_url)
         if args.adapter:
@@ -146,11 +146,11 @@ def _check_backend_options(args: argparse.Namespace) -> None:
 def make_backend(args: argparse.Namespace):
     from transformers.utils import logging as hf_logging
 
-    from evals.backends import APIBackend, HFBackend
-
     hf_logging.disable_progress_bar()
 
     if args.backend == "api":
+        from evals.backends.api import APIBackend
+
         return APIBackend(
             model=args.model,
             base_url=args.base_url,
@@ -163,6 +163,8 @@ def make_backend(args: argparse.Namespace):
             workers=args.workers,
             retries=args.retries,
         )
+    from evals.backends.hf import HFBackend
+
     return HFBackend(
         model=args.model,
         adapter=args.adapter,

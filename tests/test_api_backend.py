@@ -12,7 +12,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
-from evals.backends import APIBackend
+from evals.backends.api import APIBackend
 
 KEY = "sk-test-secret-123"
 

@@ -41,7 +41,7 @@ def test_the_cached_conversion_is_reused(smollm2, monkeypatch):
 
 
 def test_four_examples_through_the_hf_backend(smollm2, tmp_path):
-    from evals.backends import HFBackend
+    from evals.backends.hf import HFBackend
     from evals.cli import main as evals_main
 
     out = tmp_path / "run"

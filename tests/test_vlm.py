@@ -78,7 +78,7 @@ def test_the_processor_writes_image_tokens_per_image(tmp_path, image_size, patch
 
 
 def test_batched_image_answers_equal_one_at_a_time(noisy_vlm):
-    from evals.backends import HFBackend
+    from evals.backends.hf import HFBackend
 
     tasks = _tasks(7, 5)
     prompts = [task_messages(t, "shell", "image", "training") for t in tasks]
@@ -117,7 +117,7 @@ def test_metbench_run_reads_image_actions_and_writes_the_official_files(tiny_vlm
 
 
 def test_a_text_model_refuses_image_prompts(tiny_model, tmp_path, capsys):
-    from evals.backends import HFBackend
+    from evals.backends.hf import HFBackend
     from evals.cli import main
 
     argv = ["metbench", "run", "--model", str(tiny_model), "--domains", "shell"]
@@ -328,7 +328,7 @@ def tiny_idefics3(tmp_path_factory) -> Path:
 
 
 def test_an_idefics3_model_reads_image_prompts_batched_as_one_at_a_time(tiny_idefics3):
-    from evals.backends import HFBackend
+    from evals.backends.hf import HFBackend
 
     tasks = _tasks(6, 4)
     prompts = [task_messages(t, "shell", "image", "training") for t in tasks]

@@ -13,7 +13,7 @@ from transformers import TrainerCallback
 
 from common.files import COMPLETE
 from evals import catbench_run, metbench_run
-from evals.backends import HFBackend
+from evals.backends.hf import HFBackend
 from evals.report import write_report
 from evals.rundir import CONTROL_DIR, RunDir
 from evals.summaries import key_domain

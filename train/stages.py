@@ -121,7 +121,7 @@ class AccuracyStop(TrainerCallback):
             control.should_training_stop = True
 
     def _check(self, model, processing_class) -> tuple[float, dict[str, list[bool]]]:
-        from evals.backends import HFBackend
+        from evals.backends.hf import HFBackend
 
         was_training = model.training
         model.eval()

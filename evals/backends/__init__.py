@@ -1,0 +1,33 @@
+"""Model backends: local Hugging Face models (`hf`, batched greedy generation) and
+OpenAI-compatible chat endpoints (`api`, concurrent requests with retries).
+
+`generate(prompts)` takes chat messages (or plain prompt strings) and returns one dict per
+prompt, in order: `{"response", "finish_reason", "usage"}` on success, or `{"error",
+"status_code"[, "error_detail"]}`. Request bodies and credentials are never returned. This
+module holds the prompt shapes both read.
+"""
+
+from __future__ import annotations
+
+Prompt = str | list[dict]
+
+
+def message_text(messages: Prompt) -> str:
+    """Plain text of a prompt: the string itself, or the text parts of its messages."""
+    if isinstance(messages, str):
+        return messages
+    parts = []
+    for message in messages:
+        content = message["content"]
+        if isinstance(content, str):
+            parts.append(content)
+        else:
+            parts.extend(p["text"] for p in content if p.get("type") == "text")
+    return "".join(parts)
+
+
+def has_images(messages: Prompt) -> bool:
+    return not isinstance(messages, str) and any(
+        isinstance(m["content"], list) and any(p.get("type") == "image_url" for p in m["content"])
+        for m in messages
+    )
