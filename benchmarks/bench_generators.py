@@ -13,8 +13,8 @@ from collections.abc import Callable, Iterable
 
 import chess
 
-from data_gen.domains.chess import ChessConfig
-from data_gen.domains.chess import generate as generate_chess
+from data_gen.domains.chess.domain import ChessConfig
+from data_gen.domains.chess.domain import generate as generate_chess
 from data_gen.domains.shell import ShellConfig
 from data_gen.domains.shell import generate as generate_shell
 from data_gen.records import to_json_line

@@ -16,8 +16,8 @@ import time
 import torch
 
 from data_gen.domain import task_messages
-from data_gen.domains.chess import ChessConfig
-from data_gen.domains.chess import generate as chess_records
+from data_gen.domains.chess.domain import ChessConfig
+from data_gen.domains.chess.domain import generate as chess_records
 from data_gen.domains.shell import ShellConfig
 from data_gen.domains.shell import generate as shell_records
 from data_gen.tasks import select_examples

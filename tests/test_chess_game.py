@@ -7,14 +7,10 @@ import chess.pgn
 import pytest
 
 from common.errors import ConfigError
-from data_gen.domains.chess import (
-    ChessConfig,
-    FenTracker,
-    choose_move,
-    generate,
-    pgn_split,
-    read_pgn_games,
-)
+from data_gen.domains.chess.board import FenTracker
+from data_gen.domains.chess.domain import ChessConfig, generate
+from data_gen.domains.chess.pgn import pgn_split, read_pgn_games
+from data_gen.domains.chess.policies import choose_move
 
 
 def assert_replays(record: dict) -> None:

@@ -6,7 +6,7 @@ import chess
 import pytest
 from PIL import Image
 
-from data_gen.domains.chess import DARK, LIGHT, render_move, square_box
+from data_gen.domains.chess.render import DARK, LIGHT, render_move, square_box
 from data_gen.images import GREEN, RED
 
 

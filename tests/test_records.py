@@ -3,8 +3,8 @@ from __future__ import annotations
 import pytest
 
 from common.errors import DataError
-from data_gen.domains.chess import ChessConfig
-from data_gen.domains.chess import generate as chess_records
+from data_gen.domains.chess.domain import ChessConfig
+from data_gen.domains.chess.domain import generate as chess_records
 from data_gen.domains.shell import ShellConfig
 from data_gen.domains.shell import generate as shell_records
 from data_gen.records import read_records, write_records

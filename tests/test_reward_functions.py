@@ -6,8 +6,8 @@ import pytest
 
 from common.errors import ConfigError
 from data_gen.domain import get_domain, scorer_for
-from data_gen.domains.chess import ChessConfig
-from data_gen.domains.chess import generate as chess_records
+from data_gen.domains.chess.domain import ChessConfig
+from data_gen.domains.chess.domain import generate as chess_records
 from data_gen.domains.shell import ShellConfig
 from data_gen.domains.shell import generate as shell_records
 from rewards.functions import REWARDS, RewardSpec, build_rewards, completion_text, reward_func
