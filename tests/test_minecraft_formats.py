@@ -8,9 +8,11 @@ import pytest
 
 from common.errors import DataError
 from data_gen.cli import main
-from data_gen.domains.minecraft import formats, mclog
-from data_gen.domains.minecraft.formats import EQUIP_TYPES
+from data_gen.domains.minecraft import mclog, minerl, vpt
+from data_gen.domains.minecraft.metbench_rows import load_metbench_rows
+from data_gen.domains.minecraft.minerl import EQUIP_TYPES
 from data_gen.domains.minecraft.questions import sim_episode
+from data_gen.domains.minecraft.ticks import visible
 
 EPISODES = [sim_episode("train", 0, j, None, 0.2) for j in range(25)]
 
@@ -21,14 +23,14 @@ def visible_states(ep):
     return [
         (invs[k + 1], s["yaw"], s["equipped"], s["pos"])
         for k, s in enumerate(ep.steps)
-        if formats.visible(s)
+        if visible(s)
     ]
 
 
 def test_minerl_round_trip_gives_back_the_same_states(tmp_path):
     for ep in EPISODES:
-        formats.export_minerl(ep, tmp_path / ep.header["episode_id"])
-        back = formats.load_minerl(tmp_path / ep.header["episode_id"])
+        minerl.export_minerl(ep, tmp_path / ep.header["episode_id"])
+        back = minerl.load_minerl(tmp_path / ep.header["episode_id"])
         mclog.check(back)
         want = [
             (inv, yaw, eq if eq in EQUIP_TYPES else "other")
@@ -41,8 +43,8 @@ def test_minerl_round_trip_gives_back_the_same_states(tmp_path):
 
 def test_vpt_round_trip_gives_back_the_same_states(tmp_path):
     for ep in EPISODES:
-        path = formats.export_vpt(ep, tmp_path / f"{ep.header['episode_id']}.jsonl")
-        back = formats.load_vpt(path)
+        path = vpt.export_vpt(ep, tmp_path / f"{ep.header['episode_id']}.jsonl")
+        back = vpt.load_vpt(path)
         mclog.check(back)
         want = [(inv, yaw, pos) for inv, yaw, _, pos in visible_states(ep)]
         got = [(inv, yaw, pos) for inv, yaw, _, pos in visible_states(back)]
@@ -51,20 +53,20 @@ def test_vpt_round_trip_gives_back_the_same_states(tmp_path):
 
 def test_minerl_loader_accepts_both_equipped_key_spellings(tmp_path):
     ep = sim_episode("train", 0, 1, "stone_pickaxe", 0.0)
-    stream = formats.export_minerl(ep, tmp_path / "v4_a")
+    stream = minerl.export_minerl(ep, tmp_path / "v4_a")
     data = dict(np.load(stream / "rendered.npz", allow_pickle=False))
-    dotted = formats.load_minerl(stream)
+    dotted = minerl.load_minerl(stream)
     data["observation$equipped_items$mainhand$type"] = data.pop(
         "observation$equipped_items.mainhand.type"
     )
     np.savez(stream / "rendered.npz", **data)
-    flat = formats.load_minerl(stream)
+    flat = minerl.load_minerl(stream)
     assert [s["equipped"] for s in flat.steps] == [s["equipped"] for s in dotted.steps]
     assert "wooden_pickaxe" in {s["equipped"] for s in flat.steps}
 
 
 def test_minerl_arrays_have_the_v04_shapes(tmp_path):
-    stream = formats.export_minerl(EPISODES[0], tmp_path / "v4_b")
+    stream = minerl.export_minerl(EPISODES[0], tmp_path / "v4_b")
     data = np.load(stream / "rendered.npz", allow_pickle=False)
     meta = json.loads((stream / "metadata.json").read_text())
     steps = meta["duration_steps"]
@@ -77,10 +79,10 @@ def test_minerl_arrays_have_the_v04_shapes(tmp_path):
 def test_twenty_hertz_ticks_compress_into_macro_steps(tmp_path):
     ep = sim_episode("train", 0, 2, "wooden_pickaxe", 0.0)
     texts = [s["action"]["text"] for s in ep.steps]
-    stream = formats.export_minerl(ep, tmp_path / "v4_c")
+    stream = minerl.export_minerl(ep, tmp_path / "v4_c")
     meta = json.loads((stream / "metadata.json").read_text())
     assert meta["duration_steps"] > 3 * len(ep.steps)  # walking takes 5 ticks per block
-    back = [s["action"]["text"] for s in formats.load_minerl(stream).steps]
+    back = [s["action"]["text"] for s in minerl.load_minerl(stream).steps]
     moves = [t for t in texts if t.startswith(("Walk", "Strafe"))]
     assert moves and [t for t in back if t.startswith(("Walk", "Strafe"))] == moves
 
@@ -100,7 +102,7 @@ def test_vpt_inventory_is_summed_per_type(tmp_path):
     ]
     path = tmp_path / "seg.jsonl"
     path.write_text("\n".join(json.dumps(f) for f in frames) + "\n")
-    ep = formats.load_vpt(path)
+    ep = vpt.load_vpt(path)
     invs = mclog.inventories(ep)
     assert {"planks": 72} in invs  # 64 + 8, and oak_planks maps to the planks family
     assert ep.steps[0]["events"][0]["kind"] == "mine"
@@ -113,25 +115,25 @@ def test_a_truncated_jsonl_line_names_the_file_and_line(tmp_path, fmt):
     if fmt == "mclog":
         mclog.write_log(ep, path)
     else:
-        formats.export_vpt(ep, path)
+        vpt.export_vpt(ep, path)
     lines = path.read_text().splitlines()
     lines[4] = lines[4][: len(lines[4]) // 2]
     path.write_text("\n".join(lines) + "\n")
-    load = mclog.read_log if fmt == "mclog" else formats.load_vpt
+    load = mclog.read_log if fmt == "mclog" else vpt.load_vpt
     with pytest.raises(DataError, match=r"ep.jsonl:5: not valid JSON"):
         load(path)
 
 
 def test_an_npz_missing_keys_or_with_an_unknown_item_names_the_key(tmp_path):
-    stream = formats.export_minerl(EPISODES[0], tmp_path / "v4_d")
+    stream = minerl.export_minerl(EPISODES[0], tmp_path / "v4_d")
     data = dict(np.load(stream / "rendered.npz", allow_pickle=False))
     np.savez(stream / "rendered.npz", **{k: v for k, v in data.items() if k != "reward"})
     with pytest.raises(DataError, match=r"rendered.npz: missing key reward"):
-        formats.load_minerl(stream)
+        minerl.load_minerl(stream)
     data["observation$inventory$banana"] = data["observation$inventory$log"]
     np.savez(stream / "rendered.npz", **data)
     with pytest.raises(DataError, match=r"observation\$inventory\$banana: unknown item 'banana'"):
-        formats.load_minerl(stream)
+        minerl.load_minerl(stream)
 
 
 def test_an_unknown_item_in_a_log_names_the_line(tmp_path):
@@ -187,11 +189,11 @@ def test_metbench_rows_load_as_one_step_episodes():
         ],
         "correct_choice": 1,
     }
-    (ep,) = formats.load_metbench_rows([row])
+    (ep,) = load_metbench_rows([row])
     assert ep.steps[0]["delta"] == {"log": -1, "planks": 4}
     assert ep.steps[0]["action"]["text"] == "Craft 4 planks"
     with pytest.raises(DataError, match=r"rows:1: not a MET-Bench Minecraft row"):
-        formats.load_metbench_rows([{"example_id": "x"}])
+        load_metbench_rows([{"example_id": "x"}])
 
 
 class _Payload:
@@ -205,13 +207,13 @@ class _Payload:
 
 
 def test_a_pickle_in_an_npz_is_refused_and_never_run(tmp_path):
-    stream = formats.export_minerl(EPISODES[0], tmp_path / "v4_p")
+    stream = minerl.export_minerl(EPISODES[0], tmp_path / "v4_p")
     data = dict(np.load(stream / "rendered.npz", allow_pickle=False))
     marker = tmp_path / "pwned"
     data["action$forward"] = np.array([_Payload(str(marker))], dtype=object)
     np.savez(stream / "rendered.npz", **data)
     with pytest.raises(DataError, match=r"rendered.npz: cannot read .*pickle"):
-        formats.load_minerl(stream)
+        minerl.load_minerl(stream)
     assert not marker.exists()
     import pickle
 

@@ -19,7 +19,7 @@ from common.config import add_arguments, check_range, from_namespace
 from common.errors import ConfigError, DataError
 from common.files import atomic_path
 from data_gen.domain import Domain
-from data_gen.domains.minecraft import formats, mclog, questions, trace
+from data_gen.domains.minecraft import mclog, minerl, questions, trace, vpt
 from data_gen.domains.minecraft.sim import GOALS
 from data_gen.prompts import image_part, numbered_prompt
 from data_gen.records import fingerprint, record_int, write_records
@@ -135,17 +135,17 @@ def _logs(args: argparse.Namespace) -> str:
             if args.format == "mclog":
                 mclog.write_log(ep, out / f"{name}.jsonl")
             elif args.format == "vpt":
-                formats.export_vpt(ep, out / f"{name}.jsonl")
+                vpt.export_vpt(ep, out / f"{name}.jsonl")
             else:
-                formats.export_minerl(ep, out / f"v4_{name}")
+                minerl.export_minerl(ep, out / f"v4_{name}")
     return f"wrote {args.n} {args.format} episodes to {args.out}"
 
 
 def load_any(path: Path, source: str) -> mclog.Episode:
     if source == "minerl":
-        ep = formats.load_minerl(path)
+        ep = minerl.load_minerl(path)
     elif source == "vpt":
-        ep = formats.load_vpt(path)
+        ep = vpt.load_vpt(path)
     else:
         ep = mclog.read_log(path)
     mclog.check(ep, str(path))
