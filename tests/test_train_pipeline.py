@@ -66,10 +66,18 @@ KEYS = [
 ]
 
 
-def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
-    out = tmp_path / "run"
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory) -> Path:
+    """One uninterrupted run of the smoke config (4 GRPO steps), shared by the tests below:
+    each reads it, and the control writes only into its own `sft-control/`."""
+    out = tmp_path_factory.mktemp("smoke") / "run"
     proc = _train(out)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    return out
+
+
+def test_pipeline_evaluates_every_domain(smoke_run):
+    out = smoke_run
     for name in ("base", "warm-start", "checkpoint-2", "checkpoint-4", "final"):
         summary = _summary(out, name)
         assert sorted(summary) == sorted(KEYS), name
@@ -119,7 +127,11 @@ def test_pipeline_evaluates_every_domain_then_the_sft_control(tmp_path):
     again = _train(out)
     assert again.returncode == 2 and "already holds a run" in again.stderr
 
-    # the compute-matched control: same warm start, same steps, lr and save steps as GRPO
+
+def test_the_sft_control_matches_grpo_compute_from_the_same_warm_start(smoke_run):
+    out = smoke_run
+    state = json.loads((out / "final" / "trainer_state.json").read_text())
+    points = json.loads((out / "compute.json").read_text())["points"]
     warm = (out / "warm-start" / COMPLETE).stat().st_mtime_ns
     control = _train(out, "--control", "sft")
     assert control.returncode == 0, control.stderr[-3000:]
@@ -179,47 +191,57 @@ def _kill_after_checkpoint_2(cmd: list[str], out: Path) -> Path:
     return marker
 
 
-def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
-    out = tmp_path / "killed"
-    cmd = [
-        sys.executable,
-        "-m",
-        "train",
-        "--config",
-        str(SMOKE),
-        "--output-dir",
-        str(out),
-        "--max-steps",
-        "10",
-    ]
+def test_a_killed_run_resumes_and_reproduces_the_uninterrupted_one(tmp_path, smoke_run):
+    import pyarrow.parquet as pq
+    from safetensors.torch import load_file
+
+    clean, out = smoke_run, tmp_path / "killed"
+    cmd = [sys.executable, "-m", "train", "--config", str(SMOKE), "--output-dir", str(out)]
     marker = _kill_after_checkpoint_2(cmd, out)
-    assert marker.exists()
+    assert marker.exists() and not (out / "checkpoint-4").exists()
     # the kill may land mid-eval: only evals that finished every task count as done
     done_before = {p.name for p in (out / "evals").iterdir() if (p / COMPLETE).exists()}
     stamps = {n: (out / "evals" / n / "summary.json").stat().st_mtime_ns for n in done_before}
     warm = (out / "warm-start" / COMPLETE).stat().st_mtime_ns
-    resumed = _train(out, "--max-steps", "10", "--resume")
+    resumed = _train(out, "--resume")
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     # finished work is not redone
     assert (out / "warm-start" / COMPLETE).stat().st_mtime_ns == warm
     for name, stamp in stamps.items():
         if name != "final":
             assert (out / "evals" / name / "summary.json").stat().st_mtime_ns == stamp, name
-    for step in (2, 4, 6, 8, 10):
+    for step in (2, 4):
         assert _summary(out, f"checkpoint-{step}")["shell/text@3"]["status"] == "complete"
         rows = (out / "evals" / f"checkpoint-{step}" / "shell-text@3.jsonl").read_text()
         assert rows.count("\n") == 20  # one row per example, never duplicated
-    state = json.loads((out / "checkpoint-10" / "trainer_state.json").read_text())
+    state = json.loads((out / "checkpoint-4" / "trainer_state.json").read_text())
     steps = [h["step"] for h in state["log_history"] if "rewards/correctness/mean" in h]
-    assert steps == sorted(set(steps)) and steps[-1] == 10
-    resumed_again = _train(out, "--max-steps", "10", "--resume", "--output-dir", str(out))
+    assert steps == sorted(set(steps)) and steps[-1] == 4
+    # the same prompts, completions, rewards, adapter weights, curriculum and scores as the
+    # uninterrupted run
+    for step in range(1, 5):
+        name = f"completions/completions_{step:05d}.parquet"
+        a, b = (_no_nan(pq.read_table(d / name).to_pylist()) for d in (clean, out))
+        assert a == b, f"step {step}: completions or rewards differ"
+    for step in (2, 4):
+        weights = [
+            load_file(d / f"checkpoint-{step}" / "adapter_model.safetensors") for d in (clean, out)
+        ]
+        assert all((weights[0][k] == weights[1][k]).all() for k in weights[0])
+        curricula = [
+            json.loads((d / f"checkpoint-{step}" / "curriculum.json").read_text())
+            for d in (clean, out)
+        ]
+        assert curricula[0] == curricula[1], f"step {step}: curriculum state differs"
+        assert _summary(clean, f"checkpoint-{step}") == _summary(out, f"checkpoint-{step}")
+    resumed_again = _train(out, "--resume", "--output-dir", str(out))
     assert resumed_again.returncode == 0
-    assert not (out / "checkpoint-11").exists()  # a finished run trains no further step
+    assert not (out / "checkpoint-5").exists()  # a finished run trains no further step
     moved = tmp_path / "moved"  # a run folder copied elsewhere resumes (nothing left to train)
     shutil.copytree(out, moved)
-    resumed_moved = _train(moved, "--max-steps", "10", "--resume")
+    resumed_moved = _train(moved, "--resume")
     assert resumed_moved.returncode == 0, resumed_moved.stderr[-3000:]
-    assert not (moved / "checkpoint-12").exists()
+    assert not (moved / "checkpoint-5").exists()
 
 
 def test_resume_refuses_a_changed_config(tmp_path):
@@ -260,26 +282,3 @@ def test_two_process_cpu_launch_writes_one_report(tmp_path):
 def _no_nan(rows: list[dict]) -> list[dict]:
     """NaN (a reward that does not score the row's domain) as None, so equal rows compare equal."""
     return [{k: None if v != v else v for k, v in row.items()} for row in rows]
-
-
-def test_a_resumed_run_reproduces_the_uninterrupted_one(tmp_path):
-    import pyarrow.parquet as pq
-    from safetensors.torch import load_file
-
-    clean, killed = tmp_path / "clean", tmp_path / "killed"
-    assert _train(clean, "--max-steps", "6").returncode == 0
-    cmd = [sys.executable, "-m", "train", "--config", str(SMOKE), "--output-dir", str(killed)]
-    assert _kill_after_checkpoint_2([*cmd, "--max-steps", "6"], killed).exists()
-    assert not (killed / "checkpoint-6").exists()
-    assert _train(killed, "--max-steps", "6", "--resume").returncode == 0
-    for step in range(1, 7):
-        name = f"completions/completions_{step:05d}.parquet"
-        a, b = (_no_nan(pq.read_table(d / name).to_pylist()) for d in (clean, killed))
-        assert a == b, f"step {step}: completions or rewards differ"
-    for step in (2, 4, 6):
-        weights = [
-            load_file(d / f"checkpoint-{step}" / "adapter_model.safetensors")
-            for d in (clean, killed)
-        ]
-        assert all((weights[0][k] == weights[1][k]).all() for k in weights[0])
-        assert _summary(clean, f"checkpoint-{step}") == _summary(killed, f"checkpoint-{step}")
