@@ -200,7 +200,12 @@ def _convert(path: Path, target: Path, source: dict) -> None:
 
 
 def resolve_model(name: str) -> str:
-    """A name `from_pretrained` can load: hub ids and paths unchanged, GGUF names converted."""
+    """A name `from_pretrained` can load: hub ids and paths unchanged, GGUF names converted.
+    huggingface_hub's own warnings (a retry line per failed request when the hub cannot be
+    reached) are silenced: a model that does not load is one error line, from the caller."""
+    from huggingface_hub.utils import logging as hub_logging
+
+    hub_logging.set_verbosity_error()
     if name == SMOLLM2:
         return str(convert_gguf(smollm2_file()))
     if name.startswith(GGUF_PREFIX):
