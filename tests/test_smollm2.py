@@ -76,6 +76,8 @@ def test_one_grpo_step_changes_the_lora_weights(smollm2, tmp_path, monkeypatch):
     cfg.grpo.actions = "2"
     cfg.grpo.trl.update(
         per_device_train_batch_size=4,
+        gradient_accumulation_steps=1,  # one prompt's group of 4 in one pass
+        num_iterations=1,
         num_generations=4,
         max_completion_length=16,
         mask_truncated_completions=False,
@@ -83,8 +85,9 @@ def test_one_grpo_step_changes_the_lora_weights(smollm2, tmp_path, monkeypatch):
         learning_rate=1e-3,
     )
     cfg.curriculum.enabled = False
-    cfg.eval.limit, cfg.eval.limits, cfg.eval.catbench = 2, {}, None  # the hook's final eval
-    cfg.eval.max_tokens = 16
+    cfg.data.tasks = cfg.data.tasks[:1]  # the shell game: the shortest prompts
+    cfg.eval.domains, cfg.eval.limit, cfg.eval.limits, cfg.eval.catbench = ["shell"], 1, {}, None
+    cfg.eval.max_tokens = 16  # the hook's final eval
     pool = TaskPool(
         cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval.metbench_options()), True
     )
