@@ -27,11 +27,18 @@ def _summary(out: Path, name: str) -> dict:
     return json.loads((out / "evals" / name / "summary.json").read_text())
 
 
-def test_grpo_steps_change_lora_weights_and_not_the_base(tmp_path, tiny_model):
+def test_grpo_steps_change_lora_weights_and_not_the_base(tmp_path, tiny_model, monkeypatch):
+    from rewards import functions
+    from rewards.functions import RewardSpec
+
+    # An untrained model's completions differ in length, so a length reward gives every
+    # group its spread without a warm start.
+    monkeypatch.setitem(
+        functions.REWARDS, "length", (lambda text, row, scorer: len(text) / 1000, 0.0)
+    )
     cfg = load_config(SMOKE)
     cfg.output_dir = str(tmp_path)
-    cfg.warm_start.steps = 200  # enough to write the answer format, so rewards differ
-    cfg.warm_start.actions = "1..2"
+    cfg.rewards = [RewardSpec("length", 1.0)]
     cfg.grpo.actions = "1..2"
     cfg.curriculum.enabled = False
     cfg.grpo.steps = 3
@@ -39,8 +46,7 @@ def test_grpo_steps_change_lora_weights_and_not_the_base(tmp_path, tiny_model):
     pool = TaskPool(
         cfg.data, stages.max_actions(cfg), held_out_fingerprints(cfg.eval.metbench_options())
     )
-    policy = stages.warm_start(cfg, str(tiny_model), pool, tmp_path, resume=False)
-    trainer = stages.build_grpo_trainer(cfg, policy, pool, tmp_path, "cpu", None)
+    trainer = stages.build_grpo_trainer(cfg, str(tiny_model), pool, tmp_path, "cpu", None)
     before = {n: p.detach().clone() for n, p in trainer.model.named_parameters()}
     trainer.train()
     after = dict(trainer.model.named_parameters())
