@@ -116,7 +116,8 @@ def from_dict(cls: type[T], data: Any, where: str = "config") -> T:
     if not isinstance(data, dict):
         raise ConfigError(f"{where} must be a mapping, got {type(data).__name__}")
     hints = _field_types(cls)
-    fields = [f for f in dataclasses.fields(cls) if f.init]
+    # a field with metadata `config=False` is set by the program, never by a config file
+    fields = [f for f in dataclasses.fields(cls) if f.init and f.metadata.get("config", True)]
     rest = next((f for f in fields if f.metadata.get("rest")), None)
     names = [f.name for f in fields if f is not rest]
     unknown = sorted(set(map(str, data)) - set(names))
@@ -142,13 +143,24 @@ def from_dict(cls: type[T], data: Any, where: str = "config") -> T:
 
 
 def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
-    """Expose the scalar fields of dataclass `cls` as `--field-name` options."""
+    """Expose the fields of dataclass `cls` as `--field-name` options: scalars take one value,
+    lists one or more (`nargs="+"`), mappings `KEY=VALUE` once per key; a field with metadata
+    `cli=False` is left out. Unset options stay None, so the dataclass supplies its defaults."""
     hints = _field_types(cls)
     for f in dataclasses.fields(cls):
-        hint = hints[f.name]
+        if not f.metadata.get("cli", True):
+            continue
+        hint = _optional_inner(hints[f.name])
         flag = "--" + f.name.replace("_", "-")
         help_text = f.metadata.get("help", "")
-        kind = _scalar_kind(hint)
+        origin = typing.get_origin(hint)
+        if origin is dict:
+            parser.add_argument(
+                flag, dest=f.name, action="append", metavar="KEY=VALUE", help=help_text
+            )
+            continue
+        many = origin in (list, tuple)
+        kind = _scalar_kind(typing.get_args(hint)[0] if many else hint)
         if kind is bool:
             parser.add_argument(
                 flag,
@@ -157,34 +169,75 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
                 default=None,
                 help=help_text,
             )
-        else:
-            choices = typing.get_args(hint) if typing.get_origin(hint) is typing.Literal else None
-            parser.add_argument(
-                flag,
-                dest=f.name,
-                type=kind,
-                choices=choices,
-                default=None,
-                help=f"{help_text} (default: {f.default})",
-            )
+            continue
+        element = typing.get_args(hint)[0] if many else hint
+        choices = typing.get_args(element) if typing.get_origin(element) is typing.Literal else None
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if not required:
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            shown = " ".join(map(str, default)) if many else default
+            help_text = f"{help_text} (default: {shown})"
+        parser.add_argument(
+            flag,
+            dest=f.name,
+            type=kind,
+            nargs="+" if many else None,
+            choices=choices,
+            default=None,
+            required=required,
+            help=help_text,
+        )
+
+
+def _optional_inner(hint: Any) -> Any:
+    """`X | None` -> X (other hints unchanged)."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(args) == 1:
+            return args[0]
+    return hint
 
 
 def _scalar_kind(hint: Any) -> Any:
-    if typing.get_origin(hint) in (typing.Union, types.UnionType):
-        hint = next(a for a in typing.get_args(hint) if a is not type(None))
+    hint = _optional_inner(hint)
     if typing.get_origin(hint) is typing.Literal:
         return type(typing.get_args(hint)[0])
     return hint
 
 
+def _pairs(items: list[str], hint: Any, flag: str) -> dict[str, Any]:
+    """`KEY=VALUE` items as a mapping, each value converted to the mapping's value type."""
+    kind = _scalar_kind(typing.get_args(hint)[1]) if typing.get_args(hint) else str
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"{flag} takes KEY=VALUE, got {item!r}")
+        try:
+            out[key] = kind(value)
+        except ValueError:
+            what = {int: "an integer", float: "a number"}.get(kind, kind.__name__)
+            raise ConfigError(f"{flag} {item}: {value!r} is not {what}") from None
+    return out
+
+
 def from_namespace(cls: type[T], namespace: argparse.Namespace) -> T:
     """Build `cls` from the options `add_arguments` added (unset ones keep their defaults)."""
-    values = {
-        f.name: getattr(namespace, f.name)
-        for f in dataclasses.fields(cls)
-        if getattr(namespace, f.name, None) is not None
-    }
-    return from_dict(cls, values, where="option")
+    hints = _field_types(cls)
+    values = {}
+    for f in dataclasses.fields(cls):
+        value = getattr(namespace, f.name, None)
+        if value is None:
+            continue
+        hint = _optional_inner(hints[f.name])
+        if typing.get_origin(hint) is dict and isinstance(value, list):
+            value = _pairs(value, hint, "--" + f.name.replace("_", "-"))
+        values[f.name] = coerce(value, hints[f.name], "--" + f.name.replace("_", "-"))
+    obj = cls(**values)
+    validate = getattr(obj, "validate", None)
+    if validate is not None:
+        validate()
+    return obj
 
 
 def config_changes(stored: dict, current: dict, may_change: Iterable[str] = ()) -> list[str]:

@@ -260,6 +260,11 @@ def default_domains() -> list[str]:
     return [name for name, spec in domains().items() if spec.default]
 
 
+def published_domains() -> list[str]:
+    """The domains MET-Bench publishes accuracies for: what its runner scores by default."""
+    return [name for name, spec in domains().items() if spec.reference_accuracy]
+
+
 def get_domain(name: str | Domain) -> Domain:
     if isinstance(name, Domain):
         return name

@@ -7,9 +7,9 @@ not in the dumps; they follow the layout with the instruction and answer request
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from tqdm import tqdm
 
@@ -26,20 +26,30 @@ PROMPT_KEYS = {"A": "basic_binary", "A+E": "basic_binary_explain", "E+A": "expla
 class CatbenchOptions:
     """What `evals catbench run` evaluates; the training eval hook builds the same object."""
 
-    questions: str
-    setting: str = "A+E"
-    nl: bool = False
-    limit: int = 0  # first N questions (0 = all)
-    subset: int = 0  # a fixed balanced subset of N questions (0 = all); see balanced_subset
-    batch_size: int = 16
-    resume: bool = False
+    questions: str = field(metadata={"help": "question records (file) or an HF id"})
+    setting: Literal["A", "A+E", "E+A"] = field(
+        default="A+E", metadata={"help": "CaT-Bench's prompt setting"}
+    )
+    nl: bool = field(default=False, metadata={"help": "A+E with 'Answer 1:/Answer 2:' lines"})
+    limit: int = field(default=0, metadata={"help": "first N questions (0 = all)"})
+    subset: int = field(
+        default=0,
+        metadata={
+            "help": "a fixed balanced subset of N questions: both directions of N/2 asked "
+            "pairs, half of them dependent (0 = all)"
+        },
+    )
+    batch_size: int = field(default=16, metadata={"help": "prompts per generate call (hf)"})
+    resume: bool = field(
+        default=False, metadata={"help": "continue the run in --output: finished rows are kept"}
+    )
 
     def __post_init__(self) -> None:
-        for name in ("limit", "subset"):
-            value = getattr(self, name)
+        for key in ("limit", "subset"):
+            value = getattr(self, key)
             if not 0 <= value <= MAX_LIMIT:
                 raise ConfigError(
-                    f"--{name} must be 0 (all) or lie in 1..{MAX_LIMIT:,}, got {value}"
+                    f"--{key} must be 0 (all) or lie in 1..{MAX_LIMIT:,}, got {value}"
                 )
         if self.limit and self.subset:
             raise ConfigError("--limit and --subset exclude each other; give one")

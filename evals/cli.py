@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from common.cli import OneLineParser, exit_on_signals
+from common.config import add_arguments, from_namespace
 from common.errors import ConfigError, DataError
 from data_gen.records import locate, read_records, write_records
 from rewards import catbench, metbench
@@ -85,7 +86,6 @@ def _backend_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--adapter", default=None, help="a PEFT LoRA adapter folder (hf backend)")
     p.add_argument("--backend", choices=("hf", "api"), default="hf")
     p.add_argument("--output", required=True, help="run folder")
-    p.add_argument("--resume", action="store_true")
     p.add_argument(
         "--max-tokens",
         type=int,
@@ -93,7 +93,6 @@ def _backend_options(p: argparse.ArgumentParser) -> None:
         help="new tokens per answer (default: 512 for hf, 4096 for api)",
     )
     p.add_argument("--temperature", default="0", help="a number in 0..2, or omit (api)")
-    p.add_argument("--batch-size", type=int, default=16, help="prompts per generate call (hf)")
     p.add_argument(
         "--no-stop-at-answer",
         dest="stop_at_answer",
@@ -182,19 +181,16 @@ def make_backend(args: argparse.Namespace):
 _NOT_CONFIG = ("resume", "output", "bench", "command", "func", "needs_images", "passed")
 
 
-def _options(cls: type, args: argparse.Namespace):
-    """The runner's typed options from the parsed arguments."""
-    return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
-
-
 def _run(args: argparse.Namespace, runner, options, inputs: Sequence[str]) -> int:
     """Run a benchmark into `args.output`; its local input files and folders are hashed
     into the run's config, so `--resume` refuses an input that changed."""
     from data_gen.records import content_sha256
     from evals.rundir import INPUTS, RunDir, code_sha256
 
+    args.batch_size, args.resume = options.batch_size, options.resume  # the backend's, the run's
     _check_backend_options(args)
     config = {k: v for k, v in vars(args).items() if k not in _NOT_CONFIG}
+    config.update({k: v for k, v in dataclasses.asdict(options).items() if k not in _NOT_CONFIG})
     config["code_sha256"] = code_sha256()
     config[INPUTS] = {path: content_sha256(path) for path in inputs}
     with RunDir(args.output) as rundir:
@@ -207,27 +203,21 @@ def _run(args: argparse.Namespace, runner, options, inputs: Sequence[str]) -> in
 
 
 def metbench_run(args: argparse.Namespace) -> int:
-    from data_gen.domain import domains
     from evals import metbench_run as runner
 
-    data = {}
-    for item in args.data or []:
-        domain, sep, path = item.partition("=")
-        if not sep or domain not in domains():
-            raise ConfigError(f"--data takes DOMAIN=PATH with DOMAIN in {', '.join(domains())}")
-        data[domain] = path
-    args.data = data
-    args.needs_images = "image" in args.modalities
-    return _run(args, runner.run, _options(runner.MetbenchOptions, args), list(data.values()))
+    options = from_namespace(runner.MetbenchOptions, args)
+    args.needs_images = "image" in options.modalities
+    return _run(args, runner.run, options, list(options.data.values()))
 
 
 def catbench_run(args: argparse.Namespace) -> int:
     from evals import catbench_run as runner
 
-    if args.nl and args.setting != "A+E":
+    options = from_namespace(runner.CatbenchOptions, args)
+    if options.nl and options.setting != "A+E":
         raise ConfigError("--nl is a variant of the A+E setting")
-    local = [args.questions] if Path(args.questions).exists() else []  # else a hub id
-    return _run(args, runner.run, _options(runner.CatbenchOptions, args), local)
+    local = [options.questions] if Path(options.questions).exists() else []  # else a hub id
+    return _run(args, runner.run, options, local)
 
 
 def report(args: argparse.Namespace) -> int:
@@ -266,7 +256,8 @@ def lm_eval(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from data_gen.domain import domains
+    from evals.catbench_run import CatbenchOptions
+    from evals.metbench_run import MetbenchOptions
 
     parser = OneLineParser(prog="python -m evals", description=__doc__)
     benches = parser.add_subparsers(dest="bench", required=True, parser_class=OneLineParser)
@@ -276,58 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p = met.add_parser("run", help="evaluate a model on MET-Bench")
     _backend_options(p)
-    published = [name for name, spec in domains().items() if spec.reference_accuracy]
-    p.add_argument("--domains", nargs="+", choices=list(domains()), default=published)
-    p.add_argument("--modalities", nargs="+", choices=("text", "image"), default=["text"])
-    p.add_argument(
-        "--actions",
-        nargs="+",
-        type=int,
-        default=[10],
-        help="number of actions; several give an accuracy-vs-actions sweep",
-    )
-    p.add_argument("--limit", type=int, default=500, help="examples per domain")
-    p.add_argument(
-        "--sweep",
-        nargs="+",
-        type=int,
-        default=[],
-        help="more numbers of actions, with --sweep-limit examples each (keys keep @N)",
-    )
-    p.add_argument("--sweep-limit", type=int, default=100, help="examples per sweep count")
-    p.add_argument(
-        "--trace-budget",
-        action="store_true",
-        help="raise --max-tokens per task to 1.25x its longest oracle trace (trained models)",
-    )
-    p.add_argument(
-        "--tasks",
-        nargs="+",
-        choices=("tracking", "perception"),
-        default=["tracking"],
-        help="perception: name the action each image shows (with --modalities image)",
-    )
-    p.add_argument(
-        "--perception-limit",
-        type=int,
-        default=0,
-        help="perception on the actions of the first N examples per domain (0 = all)",
-    )
-    p.set_defaults(limits={})  # per-domain limits (the train eval hook sets them)
-    p.add_argument(
-        "--prompt",
-        choices=("paper", "zero-shot", "chain-of-thought", "training"),
-        default="paper",
-        help="paper = the official defaults per domain",
-    )
-    p.add_argument(
-        "--data",
-        action="append",
-        metavar="DOMAIN=PATH",
-        help="official-schema test records (Parquet, JSON Lines or datasets folder)",
-    )
-    p.add_argument("--hub", action="store_true", help="the pinned HF hub datasets (online)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the generated test split")
+    add_arguments(p, MetbenchOptions)
     p.set_defaults(func=metbench_run)
     p = met.add_parser("score", help="rescore a <domain>-<modality>.jsonl of responses")
     p.add_argument("file")
@@ -338,17 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p = cat.add_parser("run", help="evaluate a model on CaT-Bench")
     _backend_options(p)
-    p.add_argument("--questions", required=True, help="question records (file) or an HF id")
-    p.add_argument("--setting", choices=catbench.SETTINGS, default="A+E")
-    p.add_argument("--nl", action="store_true", help="A+E with 'Answer 1:/Answer 2:' lines")
-    p.add_argument("--limit", type=int, default=0, help="first N questions (0 = all)")
-    p.add_argument(
-        "--subset",
-        type=int,
-        default=0,
-        help="a fixed balanced subset of N questions: both directions of N/2 asked pairs, half "
-        "of them dependent (0 = all)",
-    )
+    add_arguments(p, CatbenchOptions)
     p.set_defaults(func=catbench_run)
     p = cat.add_parser("score", help="score CaT-Bench question records with a `response`")
     p.add_argument("file")

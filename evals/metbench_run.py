@@ -8,16 +8,16 @@ fingerprint, target `states[N]`.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import partial
-from typing import Any
+from typing import Any, Literal
 
 from tqdm import tqdm
 
 from common.errors import ConfigError, DataError
 from common.files import write_json
-from data_gen.domain import Domain, get_domain, task_messages
+from data_gen.domain import Domain, domains, get_domain, published_domains, task_messages
 from data_gen.images import check_decodes
 from data_gen.records import RecordError, locate, normalise, read_records
 from data_gen.tasks import select_examples
@@ -40,49 +40,111 @@ MAX_LIMIT = 1_000_000  # examples per domain
 TASKS = ("tracking", perception.TASK)
 
 
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
 @dataclass
 class MetbenchOptions:
-    """What `evals metbench run` evaluates; the training eval hook builds the same object."""
+    """What `evals metbench run` evaluates: its flags are these fields, and the training
+    config's `eval` section holds the same fields (`train.config.EvalSection`)."""
 
-    domains: list[str]
-    modalities: list[str] = field(default_factory=lambda: ["text"])
-    actions: list[int] = field(default_factory=lambda: [10])
-    sweep: list[int] = field(default_factory=list)  # extra action counts, sweep_limit examples
-    sweep_limit: int = 100
-    limit: int = 500
-    limits: dict[str, int] = field(default_factory=dict)  # per-domain limits
-    prompt: str = "paper"
-    data: dict[str, str] = field(default_factory=dict)  # domain -> official-schema file
-    hub: bool = False
-    seed: int = 0
-    batch_size: int = 16
-    resume: bool = False
-    # give each selection a token budget of 1.25x its longest oracle trace (at least the
-    # backend's own): for models trained on the traces, whose answers end after them
-    trace_budget: bool = False
-    # "tracking" (the benchmark) and/or "perception" (name each action image; image runs)
-    tasks: list[str] = field(default_factory=lambda: ["tracking"])
-    perception_limit: int = 0  # perception on the actions of the first N examples (0 = all)
+    domains: list[str] = field(
+        default_factory=published_domains, metadata={"help": "domains to score"}
+    )
+    modalities: list[Literal["text", "image"]] = field(
+        default_factory=lambda: ["text"], metadata={"help": "actions as text and/or as images"}
+    )
+    actions: list[int] = field(
+        default_factory=lambda: [10],
+        metadata={"help": "number of actions; several give an accuracy-vs-actions sweep"},
+    )
+    sweep: list[int] = field(
+        default_factory=list,
+        metadata={"help": "more numbers of actions, with sweep-limit examples each (keys keep @N)"},
+    )
+    sweep_limit: int = field(default=100, metadata={"help": "examples per sweep count"})
+    limit: int = field(default=500, metadata={"help": "examples per domain"})
+    limits: dict[str, int] = field(
+        default_factory=dict, metadata={"help": "a domain's own limit, DOMAIN=N"}
+    )
+    prompt: Literal["paper", "zero-shot", "chain-of-thought", "training"] = field(
+        default="paper", metadata={"help": "paper = the official defaults per domain"}
+    )
+    data: dict[str, str] = field(
+        default_factory=dict,
+        metadata={
+            "help": "official-schema test records, DOMAIN=PATH (Parquet, JSON Lines or a "
+            "datasets folder)"
+        },
+    )
+    hub: bool = field(
+        default=False,
+        metadata={"help": "the pinned HF hub datasets (online)", "config": False},
+    )
+    seed: int = field(default=0, metadata={"help": "seed of the generated test split"})
+    batch_size: int = field(default=16, metadata={"help": "prompts per generate call (hf)"})
+    resume: bool = field(
+        default=False,
+        metadata={"help": "continue the run in --output: finished rows are kept", "config": False},
+    )
+    # a token budget of 1.25x each selection's longest oracle trace (at least the backend's
+    # own): for models trained on the traces, whose answers end after them
+    trace_budget: bool = field(
+        default=False,
+        metadata={
+            "help": "raise --max-tokens per task to 1.25x its longest oracle trace (trained "
+            "models)",
+            "config": False,
+        },
+    )
+    tasks: list[Literal["tracking", "perception"]] = field(
+        default_factory=lambda: ["tracking"],
+        metadata={
+            "help": "perception: name the action each image shows (with --modalities image)",
+            "config": False,
+        },
+    )
+    perception_limit: int = field(
+        default=0,
+        metadata={"help": "perception on the actions of the first N examples (0 = all)"},
+    )
 
     def __post_init__(self) -> None:
-        for name in ("limit", "sweep_limit"):
-            if not 1 <= getattr(self, name) <= MAX_LIMIT:
+        self.check(_flag)
+
+    def check(self, name: Callable[[str], str]) -> None:
+        """One-line errors for bad values, each naming the option by `name(field)`."""
+        for d in self.domains:
+            if d not in domains():
                 raise ConfigError(
-                    f"--{name.replace('_', '-')} must lie in 1..{MAX_LIMIT:,}, "
-                    f"got {getattr(self, name)}"
+                    f"{name('domains')}: unknown domain {d!r} (choose from {', '.join(domains())})"
                 )
-        if not all(1 <= n <= 100 for n in [*self.actions, *self.sweep]):
-            raise ConfigError(f"--actions must lie in 1..100, got {self.actions + self.sweep}")
+        for key in ("limit", "sweep_limit"):
+            if not 1 <= getattr(self, key) <= MAX_LIMIT:
+                raise ConfigError(
+                    f"{name(key)} must lie in 1..{MAX_LIMIT:,}, got {getattr(self, key)}"
+                )
+        for key in ("actions", "sweep"):
+            if not all(1 <= n <= 100 for n in getattr(self, key)):
+                raise ConfigError(f"{name(key)} must lie in 1..100, got {getattr(self, key)}")
+        for d, n in self.limits.items():
+            if d not in self.domains:
+                raise ConfigError(f"{name('limits')}: {d!r} is not one of {self.domains}")
+            if not 1 <= n <= MAX_LIMIT:
+                raise ConfigError(f"{name('limits')}.{d} must lie in 1..{MAX_LIMIT:,}, got {n}")
         if not self.tasks or not set(self.tasks) <= set(TASKS):
-            raise ConfigError(f"--tasks must name some of {', '.join(TASKS)}, got {self.tasks}")
+            raise ConfigError(
+                f"{name('tasks')} must name some of {', '.join(TASKS)}, got {self.tasks}"
+            )
         if not 0 <= self.perception_limit <= MAX_LIMIT:
-            raise ConfigError(f"--perception-limit must lie in 0..{MAX_LIMIT:,}")
+            raise ConfigError(f"{name('perception_limit')} must lie in 0..{MAX_LIMIT:,}")
         if perception.TASK in self.tasks and "image" not in self.modalities:
             raise ConfigError("--tasks perception names action images: add --modalities image")
         unused = sorted(set(self.data) - set(self.domains))
         if unused:
             raise ConfigError(
-                f"--data {unused[0]}=...: {unused[0]} is not among --domains "
+                f"{name('data')} {unused[0]}=...: {unused[0]} is not among {name('domains')} "
                 f"({', '.join(self.domains)}); add it or drop the file"
             )
 

@@ -261,7 +261,10 @@ def test_bad_model_and_bad_options_are_one_line_errors(tmp_path, capsys):
     for argv, message in [
         (["--model", str(tmp_path / "nope")], "cannot load model"),
         (["--model", "x", "--actions", "0"], "--actions must lie"),
-        (["--model", "x", "--data", "dice=a"], "--data takes"),
+        (["--model", "x", "--data", "dice=a"], "dice is not among --domains (shell)"),
+        (["--model", "x", "--data", "a.jsonl"], "--data takes KEY=VALUE, got 'a.jsonl'"),
+        (["--model", "x", "--limits", "shell=x"], "--limits shell=x: 'x' is not an integer"),
+        (["--model", "x", "--domains", "dice"], "--domains: unknown domain 'dice'"),
         (["--model", "x", "--data", "boxes=a.jsonl"], "boxes is not among --domains (shell)"),
         (["--model", "x", "--modalities", "image"], "cannot load model 'x'"),
     ]:

@@ -6,6 +6,8 @@ rules (batch divisibility, curriculum levels, reward names) are checked before a
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import functools
 import os
 import typing
@@ -327,18 +329,16 @@ class CurriculumSection:
 
 
 @dataclass
-class EvalSection:
+class EvalSection(MetbenchOptions):
+    """The evals the training run makes: MET-Bench's options are `MetbenchOptions`' fields
+    (the same as `evals metbench run`'s flags; its defaults for the domains, the prompt and
+    the batch are the training run's), CaT-Bench's are `CatbenchOptions`' fields prefixed
+    `catbench_`, plus what only training needs."""
+
     domains: list[str] = field(default_factory=default_domains)
-    modalities: list[str] = field(default_factory=lambda: ["text"])
-    actions: list[int] = field(default_factory=lambda: [10])
-    sweep: list[int] = field(default_factory=list)  # extra action counts (length sweep)
-    sweep_limit: int = 100  # examples per domain at each sweep count
-    limit: int = 500
-    limits: dict[str, int] = field(default_factory=dict)  # per-domain limit, e.g. {chess: 50}
     prompt: Literal["paper", "zero-shot", "chain-of-thought", "training"] = "training"
-    seed: int = 0
-    max_tokens: int = 160
     batch_size: int = 64
+    max_tokens: int = 160
     on_start: bool = True  # evaluate the base model before training
     catbench: str | None = None  # a CaT-Bench question file, e.g. ../shared/catbench/...
     catbench_setting: Literal["A", "A+E", "E+A"] = "A"
@@ -346,27 +346,20 @@ class EvalSection:
     catbench_subset: int = 0  # a fixed balanced subset of N questions (0 = all)
     catbench_max_tokens: int = 8
     perception: bool = False  # image evals also ask each action image's action
-    perception_limit: int = 0  # ... of the first N held-out examples (0 = all)
+
+    def __post_init__(self) -> None:
+        """Checked by `validate`, which names the YAML keys."""
 
     def metbench_options(self, resume: bool = False) -> MetbenchOptions:
         """The runner options of the MET-Bench part: what the hook scores and training
         excludes."""
-        return MetbenchOptions(
-            domains=list(self.domains),
-            modalities=list(self.modalities),
-            actions=list(self.actions),
-            sweep=list(self.sweep),
-            sweep_limit=self.sweep_limit,
-            limit=self.limit,
-            limits=dict(self.limits),
-            prompt=self.prompt,
-            seed=self.seed,
-            batch_size=self.batch_size,
-            resume=resume,
-            trace_budget=self.prompt == "training",
-            tasks=["tracking", "perception"] if self.perception else ["tracking"],
-            perception_limit=self.perception_limit,
-        )
+        shared = {
+            f.name: copy.copy(getattr(self, f.name)) for f in dataclasses.fields(MetbenchOptions)
+        }
+        shared["resume"] = resume
+        shared["trace_budget"] = self.prompt == "training"
+        shared["tasks"] = ["tracking", "perception"] if self.perception else ["tracking"]
+        return MetbenchOptions(**shared)
 
     def catbench_options(self, resume: bool = False) -> CatbenchOptions | None:
         if self.catbench is None:
@@ -385,22 +378,7 @@ class EvalSection:
             raise ConfigError(
                 "eval.perception asks about action images: add image to eval.modalities"
             )
-        for d in self.domains:
-            if d not in domains():
-                raise ConfigError(
-                    f"eval.domains: unknown domain {d!r} (choose from {', '.join(domains())})"
-                )
-        for n in [*self.actions, *self.sweep]:
-            check_range("eval.actions[]" if n in self.actions else "eval.sweep[]", n, 1, 100)
-        check_range("eval.limit", self.limit, 1, 1_000_000)
-        check_range("eval.sweep_limit", self.sweep_limit, 1, 1_000_000)
-        for d, n in self.limits.items():
-            if d not in self.domains:
-                raise ConfigError(f"eval.limits: {d!r} is not one of eval.domains {self.domains}")
-            check_range(f"eval.limits.{d}", n, 1, 1_000_000)
-        for m in self.modalities:
-            if m not in ("text", "image"):
-                raise ConfigError(f"eval.modalities: unknown modality {m!r}")
+        self.check(lambda name: f"eval.{name}")
         try:
             self.catbench_options()
         except ConfigError as exc:
