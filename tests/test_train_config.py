@@ -39,6 +39,8 @@ BAD = [
     ("data: {tasks: [{weight: 2}]}\n", "data.tasks[0]: domain is required"),
     ("data: {tasks: [{domain: shell, options: {n_shells: 12}}]}\n", "n_shells"),
     ("eval: {actions: [0]}\n", "eval.actions"),
+    ("eval: {resume: true}\n", "eval: unknown key 'resume'"),  # the program's, not the config's
+    ("eval: {data: {chess: x.jsonl}}\n", "chess is not among eval.domains (shell)"),
     ("lora: {target_modules: 7}\n", "lora.target_modules"),
     (
         "warm_start: {one_domain_batches: true, train_sampling_strategy: random}\n",
