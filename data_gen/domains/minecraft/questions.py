@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import random
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 from data_gen.domains.minecraft import mclog
 from data_gen.domains.minecraft.recipes import RECIPES, SMELTS, requirements
@@ -107,105 +108,146 @@ def metbench_rows(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
         }
 
 
-def log_questions(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
-    """Questions over a stretch of the log, one of each type where the log can answer it."""
-    invs = mclog.inventories(ep)
-    n = len(ep.steps)
-    if n < 2:
-        return
-    k = rng.randint(1, n)
-    inv = invs[k]
-    start = json.dumps(ep.initial["inventory"], sort_keys=True)
-    head = f"Start inventory: {start}\nActions:\n{_log_text(ep, k)}\n"
-    base = {"episode_id": ep.header["episode_id"], "n_actions": k}
-    items = sorted(set(inv) | set(ep.initial["inventory"])) or ["log"]
-    item = rng.choice(items)
-    yield {
-        **base,
-        "question_type": "final_count",
-        "scorer": "count",
-        "prompt": f"{head}How many {item} does the player hold now? {ANSWER}<number>",
-        "target": inv.get(item, 0),
-    }
-    yield {
-        **base,
-        "question_type": "final_inventory",
-        "scorer": "inventory",
-        "prompt": f"{head}What is the full inventory now? {ANSWER}<JSON object>",
-        "target": json.dumps(inv, sort_keys=True),
-    }
+@dataclass
+class _Stretch:
+    """The first k steps of a log, which one set of questions asks about."""
+
+    ep: mclog.Episode
+    invs: list[dict]  # the inventory before each step, and after the last
+    k: int
+
+    @property
+    def inv(self) -> dict:
+        return self.invs[self.k]
+
+    @property
+    def head(self) -> str:
+        start = json.dumps(self.ep.initial["inventory"], sort_keys=True)
+        return f"Start inventory: {start}\nActions:\n{_log_text(self.ep, self.k)}\n"
+
+    def question(self, kind: str, scorer: str, prompt: str, target: object, **extra) -> dict:
+        return {
+            "episode_id": self.ep.header["episode_id"],
+            "n_actions": self.k,
+            "question_type": kind,
+            "scorer": scorer,
+            "prompt": prompt,
+            "target": target,
+            **extra,
+        }
+
+
+def _final_count(s: _Stretch, rng: random.Random) -> Iterator[dict]:
+    item = rng.choice(sorted(set(s.inv) | set(s.ep.initial["inventory"])) or ["log"])
+    prompt = f"{s.head}How many {item} does the player hold now? {ANSWER}<number>"
+    yield s.question("final_count", "count", prompt, s.inv.get(item, 0))
+
+
+def _final_inventory(s: _Stretch, rng: random.Random) -> Iterator[dict]:
+    prompt = f"{s.head}What is the full inventory now? {ANSWER}<JSON object>"
+    yield s.question("final_inventory", "inventory", prompt, json.dumps(s.inv, sort_keys=True))
+
+
+def _feasibility(s: _Stretch, rng: random.Random) -> Iterator[dict]:
     target = rng.choice(sorted(RECIPES) + sorted(SMELTS))
     verb = "smelt" if target in SMELTS and target not in RECIPES else "craft"
     recipe = RECIPES.get(target) or SMELTS[target]
-    ok = all(inv.get(i, 0) >= c for i, c in recipe.inputs)
-    station_ok = recipe.station is None or _station_ok(ep, k, recipe.station)
-    yield {
-        **base,
-        "question_type": "feasibility",
-        "scorer": "catbench",
-        "prompt": f"{head}Can the player {verb} {target} now (ingredients"
-        f"{' and ' + recipe.station + ' in reach' if recipe.station else ''})? {ANSWER}yes or no",
-        "target": int(ok and station_ok),
-        "label": int(ok and station_ok),
-    }
-    changed = [t for t in range(n) if ep.steps[t]["delta"]]
-    if changed:
-        t = rng.choice(changed)
-        true, delta = ep.steps[t]["action"]["text"], ep.steps[t]["delta"]
-        # an option that had this same effect anywhere in the log would be a second answer
-        explains = {s["action"]["text"] for s in ep.steps if s["delta"] == delta}
-        others = sorted({s["action"]["text"] for s in ep.steps} - explains)
-        if len(others) >= 3:
-            options = [true, *rng.sample(others, 3)]
-            rng.shuffle(options)
-            listed = "\n".join(f"{i}. {o}" for i, o in enumerate(options, 1))
-            yield {
-                **base,
-                "question_type": "which_action",
-                "scorer": "minecraft",
-                "prompt": f"Inventory before: {json.dumps(invs[t], sort_keys=True)}\n"
-                f"Inventory after: {json.dumps(invs[t + 1], sort_keys=True)}\n"
-                f"Which action explains the change?\n{listed}\n{ANSWER}[1-4]",
-                "target": options.index(true) + 1,
-            }
-    step = ep.steps[k - 1]
-    if step.get("yaw") is not None and ep.initial.get("yaw") is not None:
-        moves = [
-            s["action"]["text"] for s in ep.steps[:k] if s["action"]["name"] in ("move", "turn")
-        ]
-        word = heading(step["yaw"])
-        listed = ", ".join(f"{i}. {h}" for i, h in enumerate(HEADINGS, 1))
-        intro = (
-            f"The player starts facing {heading(ep.initial['yaw'])}. "
-            f"Moves: {'; '.join(moves) or 'none'}."
-        )
-        yield {
-            **base,
-            "question_type": "heading",
-            "scorer": "minecraft",
-            "prompt": f"{intro} Which way does the player face now? {listed}. {ANSWER}[1-4]",
-            "target": HEADINGS.index(word) + 1,
-        }
-        start, end = ep.initial.get("pos"), step.get("pos")
-        if start and end:
-            yield {
-                **base,
-                "question_type": "distance",
-                "scorer": "count",
-                "prompt": f"{intro} How many blocks away from the start is the player now "
-                f"(east-west plus north-south)? {ANSWER}<number>",
-                "target": round(abs(end[0] - start[0]) + abs(end[2] - start[2])),
-            }
-    goal = ep.header.get("task")
+    ok = all(s.inv.get(i, 0) >= c for i, c in recipe.inputs)
+    ok = int(ok and (recipe.station is None or _station_ok(s.ep, s.k, recipe.station)))
+    reach = f" and {recipe.station} in reach" if recipe.station else ""
+    prompt = f"{s.head}Can the player {verb} {target} now (ingredients{reach})? {ANSWER}yes or no"
+    yield s.question("feasibility", "catbench", prompt, ok, label=ok)
+
+
+def _which_action(s: _Stretch, rng: random.Random) -> Iterator[dict]:
+    steps = s.ep.steps
+    changed = [t for t in range(len(steps)) if steps[t]["delta"]]
+    if not changed:
+        return
+    t = rng.choice(changed)
+    true, delta = steps[t]["action"]["text"], steps[t]["delta"]
+    # an option that had this same effect anywhere in the log would be a second answer
+    explains = {x["action"]["text"] for x in steps if x["delta"] == delta}
+    others = sorted({x["action"]["text"] for x in steps} - explains)
+    if len(others) < 3:
+        return
+    options = [true, *rng.sample(others, 3)]
+    rng.shuffle(options)
+    listed = "\n".join(f"{i}. {o}" for i, o in enumerate(options, 1))
+    prompt = (
+        f"Inventory before: {json.dumps(s.invs[t], sort_keys=True)}\n"
+        f"Inventory after: {json.dumps(s.invs[t + 1], sort_keys=True)}\n"
+        f"Which action explains the change?\n{listed}\n{ANSWER}[1-4]"
+    )
+    yield s.question("which_action", "minecraft", prompt, options.index(true) + 1)
+
+
+def _moves_intro(s: _Stretch) -> str | None:
+    """The start heading and the moves and turns so far; None when the log has no yaw."""
+    if s.ep.steps[s.k - 1].get("yaw") is None or s.ep.initial.get("yaw") is None:
+        return None
+    moves = [
+        x["action"]["text"] for x in s.ep.steps[: s.k] if x["action"]["name"] in ("move", "turn")
+    ]
+    return (
+        f"The player starts facing {heading(s.ep.initial['yaw'])}. "
+        f"Moves: {'; '.join(moves) or 'none'}."
+    )
+
+
+def _heading(s: _Stretch, rng: random.Random) -> Iterator[dict]:
+    intro = _moves_intro(s)
+    if intro is None:
+        return
+    word = heading(s.ep.steps[s.k - 1]["yaw"])
+    listed = ", ".join(f"{i}. {h}" for i, h in enumerate(HEADINGS, 1))
+    prompt = f"{intro} Which way does the player face now? {listed}. {ANSWER}[1-4]"
+    yield s.question("heading", "minecraft", prompt, HEADINGS.index(word) + 1)
+
+
+def _distance(s: _Stretch, rng: random.Random) -> Iterator[dict]:
+    intro = _moves_intro(s)
+    start, end = s.ep.initial.get("pos"), s.ep.steps[s.k - 1].get("pos")
+    if intro is None or not (start and end):
+        return
+    prompt = (
+        f"{intro} How many blocks away from the start is the player now "
+        f"(east-west plus north-south)? {ANSWER}<number>"
+    )
+    yield s.question(
+        "distance", "count", prompt, round(abs(end[0] - start[0]) + abs(end[2] - start[2]))
+    )
+
+
+def _remaining(s: _Stretch, rng: random.Random) -> Iterator[dict]:
+    goal = s.ep.header.get("task")
     if goal in RECIPES or goal in SMELTS:
-        yield {
-            **base,
-            "question_type": "remaining",
-            "scorer": "inventory",
-            "prompt": f"{head}Which raw materials are still needed for one {goal}? "
-            f"{ANSWER}<JSON object>",
-            "target": json.dumps(requirements(goal, inv), sort_keys=True),
-        }
+        prompt = (
+            f"{s.head}Which raw materials are still needed for one {goal}? {ANSWER}<JSON object>"
+        )
+        target = json.dumps(requirements(goal, s.inv), sort_keys=True)
+        yield s.question("remaining", "inventory", prompt, target)
+
+
+# one function per question type, asked in this order (each draws from the same rng in turn)
+QUESTION_TYPES = (
+    _final_count,
+    _final_inventory,
+    _feasibility,
+    _which_action,
+    _heading,
+    _distance,
+    _remaining,
+)
+
+
+def log_questions(ep: mclog.Episode, rng: random.Random) -> Iterator[dict]:
+    """Questions over a stretch of the log, one of each type where the log can answer it."""
+    if len(ep.steps) < 2:
+        return
+    stretch = _Stretch(ep, mclog.inventories(ep), rng.randint(1, len(ep.steps)))
+    for ask in QUESTION_TYPES:
+        yield from ask(stretch, rng)
 
 
 def _station_ok(ep: mclog.Episode, k: int, station: str) -> bool:
