@@ -243,7 +243,61 @@ def _perception_lines(runs: list[tuple[str, dict]], keys: list[str]) -> list[str
     ]
 
 
+def _metbench_lines(
+    runs: list[tuple[str, dict]], keys: list[str], training: bool, out_dir: Path
+) -> list[str]:
+    """The MET-Bench section: the accuracy table, the extras, perception and the plots."""
+    _plot_accuracy(runs, keys, out_dir / "metbench_accuracy.png")
+    lines = [
+        "## MET-Bench",
+        "",
+        "Accuracy with 95% interval (chess: board-square "
+        "accuracy, clustered by example; choice tasks: Wilson).",
+        "",
+        *markdown_table(
+            ["run", *keys],
+            [[label, *(fmt_ci(s[k]) if k in s else "" for k in keys)] for label, s in runs],
+        ),
+    ]
+    lines += _extras_lines(runs, keys)
+    lines += _perception_lines(runs, keys)
+    lines += ["", "![MET-Bench accuracy](metbench_accuracy.png)", ""]
+    sweep_runs = runs
+    if training:  # the sweep of base, warm start and final adapter
+        sweep_runs = [r for r in runs if r[0] in ("base", "warm-start", "final")] or runs
+    if _plot_sweep(sweep_runs, keys, out_dir / "accuracy_vs_actions.png"):
+        lines += ["![Accuracy vs number of actions](accuracy_vs_actions.png)", ""]
+    return lines
+
+
+def _catbench_lines(runs: list[tuple[str, dict]], cat: list[str], out_dir: Path) -> list[str]:
+    """The CaT-Bench section: P/R/F1 per class, temporal consistency, parse and yes rates."""
+    _plot_catbench(runs, cat, out_dir / "catbench.png")
+    lines = [
+        "## CaT-Bench",
+        "",
+        "| run | setting | Dep P/R/F1 | NonDep P/R/F1 | macro F1 | "
+        "TC % | unparsed | yes-rate | n |",
+        "|---" * 9 + "|",
+    ]
+    for label, s in runs:
+        for k in cat:
+            if k in s and "macro_f1" not in s[k]:
+                lines.append(f"| {label} | {k[9:]} | no scored rows |" + " |" * 6)
+            elif k in s:
+                m = s[k]
+                lines.append(
+                    f"| {label} | {k[9:]} | {_prf(m, 'dep')} | {_prf(m, 'nondep')} | "
+                    f"{m['macro_f1']:.3f} | {m['tc']:.2f} | {m['unparsed']:.3f} | "
+                    f"{m['yes_rate']:.3f} | {m['n']} |"
+                )
+    return [*lines, "", "![CaT-Bench](catbench.png)", ""]
+
+
 def write_report(dirs: list[str], out: str | None = None) -> Path:
+    """`report.md` and its plots for the run folders: training curves and verdicts (one
+    training run), MET-Bench, CaT-Bench and the transfer matrix, each section where it has
+    data."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -256,48 +310,10 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
     if training:
         lines += _training_lines(Path(dirs[0]), runs, out_dir)
     if keys:
-        _plot_accuracy(runs, keys, out_dir / "metbench_accuracy.png")
-        lines += [
-            "## MET-Bench",
-            "",
-            "Accuracy with 95% interval (chess: board-square "
-            "accuracy, clustered by example; choice tasks: Wilson).",
-            "",
-            *markdown_table(
-                ["run", *keys],
-                [[label, *(fmt_ci(s[k]) if k in s else "" for k in keys)] for label, s in runs],
-            ),
-        ]
-        lines += _extras_lines(runs, keys)
-        lines += _perception_lines(runs, keys)
-        lines += ["", "![MET-Bench accuracy](metbench_accuracy.png)", ""]
-        sweep_runs = runs
-        if training:  # the sweep of base, warm start and final adapter
-            sweep_runs = [r for r in runs if r[0] in ("base", "warm-start", "final")] or runs
-        if _plot_sweep(sweep_runs, keys, out_dir / "accuracy_vs_actions.png"):
-            lines += ["![Accuracy vs number of actions](accuracy_vs_actions.png)", ""]
+        lines += _metbench_lines(runs, keys, training, out_dir)
     cat = sorted({k for _, s in runs for k in s if k.startswith("catbench/")})
     if cat:
-        _plot_catbench(runs, cat, out_dir / "catbench.png")
-        lines += [
-            "## CaT-Bench",
-            "",
-            "| run | setting | Dep P/R/F1 | NonDep P/R/F1 | macro F1 | "
-            "TC % | unparsed | yes-rate | n |",
-            "|---" * 9 + "|",
-        ]
-        for label, s in runs:
-            for k in cat:
-                if k in s and "macro_f1" not in s[k]:
-                    lines.append(f"| {label} | {k[9:]} | no scored rows |" + " |" * 6)
-                elif k in s:
-                    m = s[k]
-                    lines.append(
-                        f"| {label} | {k[9:]} | {_prf(m, 'dep')} | {_prf(m, 'nondep')} | "
-                        f"{m['macro_f1']:.3f} | {m['tc']:.2f} | {m['unparsed']:.3f} | "
-                        f"{m['yes_rate']:.3f} | {m['n']} |"
-                    )
-        lines += ["", "![CaT-Bench](catbench.png)", ""]
+        lines += _catbench_lines(runs, cat, out_dir)
     lines += transfer_lines(dirs, out_dir)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))
