@@ -7,6 +7,7 @@ import dataclasses
 import difflib
 import json
 import math
+import re
 import types
 import typing
 from collections.abc import Iterable
@@ -71,7 +72,15 @@ def coerce(value: Any, hint: Any, where: str) -> Any:
         val_hint = args[1] if len(args) == 2 else Any
         return {str(k): coerce(v, val_hint, f"{where}.{k}") for k, v in value.items()}
     if dataclasses.is_dataclass(hint):
-        return from_dict(hint, value, where)
+        try:
+            return from_dict(hint, value, where)
+        except ConfigError as exc:
+            text = str(exc)
+            if text.startswith(where):
+                raise
+            # the dataclass's own check names its options as flags: name them as keys here
+            text = re.sub(r"--([a-z][a-z-]*)", lambda m: m[1].replace("-", "_"), text)
+            raise ConfigError(f"{where}: {text}") from None
     if hint is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             if not math.isfinite(value):

@@ -56,5 +56,4 @@ eval:
   sweep_limit: 50
   max_tokens: 160
   batch_size: 64
-  catbench: ../shared/catbench/catbench_test_real_2840.jsonl
-  catbench_subset: 200
+  catbench: {questions: ../shared/catbench/catbench_test_real_2840.jsonl, setting: A, subset: 200}

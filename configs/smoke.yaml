@@ -39,5 +39,4 @@ eval:
   sweep_limit: 4
   max_tokens: 48
   batch_size: 32
-  catbench: ../shared/catbench/catbench_test_real_2840.jsonl
-  catbench_subset: 8
+  catbench: {questions: ../shared/catbench/catbench_test_real_2840.jsonl, setting: A, subset: 8}

@@ -39,9 +39,12 @@ class CatbenchOptions:
             "pairs, half of them dependent (0 = all)"
         },
     )
-    batch_size: int = field(default=16, metadata={"help": "prompts per generate call (hf)"})
+    batch_size: int = field(
+        default=16, metadata={"help": "prompts per generate call (hf)", "config": False}
+    )
     resume: bool = field(
-        default=False, metadata={"help": "continue the run in --output: finished rows are kept"}
+        default=False,
+        metadata={"help": "continue the run in --output: finished rows are kept", "config": False},
     )
 
     def __post_init__(self) -> None:

@@ -136,15 +136,17 @@ def test_a_balanced_subset_holds_both_directions_of_half_dependent_pairs(catbenc
         ({"subset": 8, "limit": 8}, "exclude each other"),
     ],
 )
-def test_bad_subset_options_are_one_line_errors(options, message):
+def test_bad_subset_options_are_one_line_errors(options, message, tmp_path):
+    import yaml
+
     from evals.catbench_run import CatbenchOptions
-    from train.config import TrainConfig
+    from train.config import load_config
 
     with pytest.raises(ConfigError, match=message):
         CatbenchOptions(questions="q.jsonl", **options)
-    cfg = TrainConfig()
-    cfg.eval.catbench = "q.jsonl"
-    cfg.eval.catbench_subset = options["subset"]
-    cfg.eval.catbench_limit = options.get("limit", 0)
-    with pytest.raises(ConfigError, match=f"eval.catbench: .*{message}"):
-        cfg.eval.validate()
+    text = yaml.safe_dump({"eval": {"catbench": {"questions": "q.jsonl", **options}}})
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=f"eval.catbench: .*{message}") as caught:
+        load_config(path)
+    assert "--" not in str(caught.value)  # named by its keys, not its flags

@@ -332,18 +332,17 @@ class CurriculumSection:
 class EvalSection(MetbenchOptions):
     """The evals the training run makes: MET-Bench's options are `MetbenchOptions`' fields
     (the same as `evals metbench run`'s flags; its defaults for the domains, the prompt and
-    the batch are the training run's), CaT-Bench's are `CatbenchOptions`' fields prefixed
-    `catbench_`, plus what only training needs."""
+    the batch are the training run's), CaT-Bench's are `CatbenchOptions`' under `catbench`
+    (the same as `evals catbench run`'s), plus what only training needs."""
 
     domains: list[str] = field(default_factory=default_domains)
     prompt: Literal["paper", "zero-shot", "chain-of-thought", "training"] = "training"
     batch_size: int = 64
     max_tokens: int = 160
     on_start: bool = True  # evaluate the base model before training
-    catbench: str | None = None  # a CaT-Bench question file, e.g. ../shared/catbench/...
-    catbench_setting: Literal["A", "A+E", "E+A"] = "A"
-    catbench_limit: int = 0  # first N questions (0 = all)
-    catbench_subset: int = 0  # a fixed balanced subset of N questions (0 = all)
+    # CaT-Bench at every eval, e.g. {questions: ../shared/catbench/..., setting: A, subset: 200};
+    # its batch is `batch_size`
+    catbench: CatbenchOptions | None = None
     catbench_max_tokens: int = 8
     perception: bool = False  # image evals also ask each action image's action
 
@@ -364,14 +363,7 @@ class EvalSection(MetbenchOptions):
     def catbench_options(self, resume: bool = False) -> CatbenchOptions | None:
         if self.catbench is None:
             return None
-        return CatbenchOptions(
-            questions=self.catbench,
-            setting=self.catbench_setting,
-            limit=self.catbench_limit,
-            subset=self.catbench_subset,
-            batch_size=self.batch_size,
-            resume=resume,
-        )
+        return dataclasses.replace(self.catbench, batch_size=self.batch_size, resume=resume)
 
     def validate(self) -> None:
         if self.perception and "image" not in self.modalities:
@@ -379,10 +371,6 @@ class EvalSection(MetbenchOptions):
                 "eval.perception asks about action images: add image to eval.modalities"
             )
         self.check(lambda name: f"eval.{name}")
-        try:
-            self.catbench_options()
-        except ConfigError as exc:
-            raise ConfigError(f"eval.catbench: {str(exc).replace('--', 'catbench_')}") from None
 
 
 @dataclass

@@ -3,6 +3,7 @@ held-out test examples, written to `DIR/evals/<name>/` and logged into the train
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -64,7 +65,7 @@ def _evaluate(
         backend[0].max_tokens = max_tokens
         return backend[0]
 
-    config = {"model": model, "adapter": adapter, "eval": e.__dict__}
+    config = {"model": model, "adapter": adapter, "eval": dataclasses.asdict(e)}
     with RunDir(folder) as rundir:
         rundir.check_config(config, resume)
         metbench_run.run(e.metbench_options(resume), make_backend, rundir)

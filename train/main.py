@@ -170,7 +170,7 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
     from rewards.functions import build_rewards
 
     build_rewards(cfg.rewards, scorer_for)  # unknown names and all-zero weights fail here
-    check_catbench(cfg.eval.catbench)
+    check_catbench(cfg.eval.catbench and cfg.eval.catbench.questions)
     base = prepare_base_model(cfg, out, state.is_main_process)
     state.wait_for_everyone()
     check_lora_targets(cfg, base)

@@ -49,6 +49,5 @@ eval:
   limits: {chess: 100}
   max_tokens: 320
   batch_size: 128
-  catbench: ../shared/catbench/catbench_test_real_2840.jsonl
-  catbench_setting: A
+  catbench: {questions: ../shared/catbench/catbench_test_real_2840.jsonl, setting: A}
   catbench_max_tokens: 16
