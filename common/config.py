@@ -27,6 +27,24 @@ def _field_types(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
+def flag(name: str) -> str:
+    """The command-line option of a dataclass field: `sweep_limit` -> `--sweep-limit`."""
+    return "--" + name.replace("_", "-")
+
+
+def _required(f: dataclasses.Field) -> bool:
+    return f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+
+
+def _built(cls: type[T], kwargs: dict) -> T:
+    """`cls(**kwargs)`, then its `validate()` where it has one."""
+    obj = cls(**kwargs)
+    validate = getattr(obj, "validate", None)
+    if validate is not None:
+        validate()
+    return obj
+
+
 # a union member's container type -> the values it holds (an error inside one is the one to say)
 _CONTAINERS: dict[Any, type | tuple[type, ...]] = {
     dict: dict,
@@ -136,19 +154,10 @@ def from_dict(cls: type[T], data: Any, where: str = "config") -> T:
     if rest is not None:
         check = rest.metadata["rest"]
         kwargs[rest.name] = {k: check(k, data[k], f"{where}.{k}", names) for k in unknown}
-    required = [
-        f.name
-        for f in fields
-        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-    ]
-    missing = [name for name in required if name not in kwargs]
+    missing = [f.name for f in fields if _required(f) and f.name not in kwargs]
     if missing:
         raise ConfigError(f"{where}: {missing[0]} is required")
-    obj = cls(**kwargs)
-    validate = getattr(obj, "validate", None)
-    if validate is not None:
-        validate()
-    return obj
+    return _built(cls, kwargs)
 
 
 def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
@@ -160,34 +169,34 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
         if not f.metadata.get("cli", True):
             continue
         hint = _optional_inner(hints[f.name])
-        flag = "--" + f.name.replace("_", "-")
+        option = flag(f.name)
         help_text = f.metadata.get("help", "")
         origin = typing.get_origin(hint)
         if origin is dict:
             parser.add_argument(
-                flag, dest=f.name, action="append", metavar="KEY=VALUE", help=help_text
+                option, dest=f.name, action="append", metavar="KEY=VALUE", help=help_text
             )
             continue
         many = origin in (list, tuple)
-        kind = _scalar_kind(typing.get_args(hint)[0] if many else hint)
+        element = typing.get_args(hint)[0] if many else hint
+        kind = _scalar_kind(element)
         if kind is bool:
             parser.add_argument(
-                flag,
+                option,
                 dest=f.name,
                 action=argparse.BooleanOptionalAction,
                 default=None,
                 help=help_text,
             )
             continue
-        element = typing.get_args(hint)[0] if many else hint
         choices = typing.get_args(element) if typing.get_origin(element) is typing.Literal else None
-        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        required = _required(f)
         if not required:
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
             shown = " ".join(map(str, default)) if many else default
             help_text = f"{help_text} (default: {shown})"
         parser.add_argument(
-            flag,
+            option,
             dest=f.name,
             type=kind,
             nargs="+" if many else None,
@@ -214,19 +223,19 @@ def _scalar_kind(hint: Any) -> Any:
     return hint
 
 
-def _pairs(items: list[str], hint: Any, flag: str) -> dict[str, Any]:
+def _pairs(items: list[str], hint: Any, option: str) -> dict[str, Any]:
     """`KEY=VALUE` items as a mapping, each value converted to the mapping's value type."""
     kind = _scalar_kind(typing.get_args(hint)[1]) if typing.get_args(hint) else str
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise ConfigError(f"{flag} takes KEY=VALUE, got {item!r}")
+            raise ConfigError(f"{option} takes KEY=VALUE, got {item!r}")
         try:
             out[key] = kind(value)
         except ValueError:
             what = {int: "an integer", float: "a number"}.get(kind, kind.__name__)
-            raise ConfigError(f"{flag} {item}: {value!r} is not {what}") from None
+            raise ConfigError(f"{option} {item}: {value!r} is not {what}") from None
     return out
 
 
@@ -240,13 +249,9 @@ def from_namespace(cls: type[T], namespace: argparse.Namespace) -> T:
             continue
         hint = _optional_inner(hints[f.name])
         if typing.get_origin(hint) is dict and isinstance(value, list):
-            value = _pairs(value, hint, "--" + f.name.replace("_", "-"))
-        values[f.name] = coerce(value, hints[f.name], "--" + f.name.replace("_", "-"))
-    obj = cls(**values)
-    validate = getattr(obj, "validate", None)
-    if validate is not None:
-        validate()
-    return obj
+            value = _pairs(value, hint, flag(f.name))
+        values[f.name] = coerce(value, hints[f.name], flag(f.name))
+    return _built(cls, values)
 
 
 def config_changes(stored: dict, current: dict, may_change: Iterable[str] = ()) -> list[str]:

@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 from tqdm import tqdm
 
+from common.config import flag
 from common.errors import ConfigError, DataError
 from common.files import write_json
 from data_gen.domain import Domain, domains, get_domain, published_domains, task_messages
@@ -38,10 +39,6 @@ ROW_FIELDS = (
 
 MAX_LIMIT = 1_000_000  # examples per domain
 TASKS = ("tracking", perception.TASK)
-
-
-def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
 
 
 @dataclass
@@ -111,7 +108,7 @@ class MetbenchOptions:
     )
 
     def __post_init__(self) -> None:
-        self.check(_flag)
+        self.check(flag)
 
     def check(self, name: Callable[[str], str]) -> None:
         """One-line errors for bad values, each naming the option by `name(field)`."""
