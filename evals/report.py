@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from common.files import read_json_object
+from data_gen.domain import Domain
 from evals import training_report as tr
 from evals.plots import error_bars, save_accuracy_plot
 from evals.summaries import (
@@ -192,13 +193,13 @@ def _extras_lines(runs: list[tuple[str, dict]], keys: list[str]) -> list[str]:
     """A table per domain whose scorer reports fields beyond the accuracy (`Scorer.extras`),
     with the no-tracking baseline's accuracy on the same examples."""
     lines: list[str] = []
-    by_domain: dict[str, list[str]] = {}
+    by_domain: dict[Domain, list[str]] = {}  # in key order
     for k in keys:
         spec = key_domain(k)
         if spec and spec.scorer.extras:
-            by_domain.setdefault(spec.name, []).append(k)
-    for name, extra_keys in by_domain.items():
-        extras = key_domain(extra_keys[0]).scorer.extras
+            by_domain.setdefault(spec, []).append(k)
+    for spec, extra_keys in by_domain.items():
+        extras = spec.scorer.extras
         rows = [
             [label, *(_extras_cell(s[k], extras) if k in s else "" for k in extra_keys)]
             for label, s in runs
@@ -206,7 +207,8 @@ def _extras_lines(runs: list[tuple[str, dict]], keys: list[str]) -> list[str]:
         labels = " / ".join(label for _, label in extras)
         lines += [
             "",
-            f"{name.capitalize()} extras: {labels} / no-tracking accuracy on the same examples.",
+            f"{spec.name.capitalize()} extras: {labels} / no-tracking accuracy on the same "
+            "examples.",
             "",
             *markdown_table(["run", *extra_keys], rows),
         ]
