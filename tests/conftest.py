@@ -1,8 +1,17 @@
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# The suite runs offline: no model or dataset is looked up on the hub (one test sends a request
+# to it on purpose). Under pytest-xdist each worker, and what it starts, gets its share of the
+# cores instead of torch's default of all of them.
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+if _WORKERS > 1:
+    os.environ.setdefault("OMP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // _WORKERS)))
 
 ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"

@@ -275,6 +275,22 @@ def test_bad_model_and_bad_options_are_one_line_errors(tmp_path, capsys):
         assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
 
 
+def test_an_unreachable_hub_is_one_line(tmp_path, capsys, monkeypatch):
+    """A hub id with no route to the hub: huggingface_hub's retry warnings are not printed
+    (its waits between retries skipped here)."""
+    import huggingface_hub.constants
+    import huggingface_hub.utils._http
+
+    monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", False)
+    waits = []
+    monkeypatch.setattr(huggingface_hub.utils._http.time, "sleep", waits.append)
+    argv = ["metbench", "run", "--domains", "shell", "--output", str(tmp_path / "o")]
+    code = main([*argv, "--model", "x"])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot load model 'x'" in err and len(err.strip().splitlines()) == 1, err
+    assert waits  # the hub was asked, and retried
+
+
 def test_local_official_files_load_through_data_option(tiny_model, tmp_path):
     from data_gen.domains.shell import ShellConfig, generate
     from data_gen.records import write_records

@@ -74,8 +74,9 @@ KEYS = [
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory) -> Path:
-    """One uninterrupted run of the smoke config (4 GRPO steps), shared by the tests below:
-    each reads it, and the control writes only into its own `sft-control/`."""
+    """One uninterrupted run of the smoke config (4 GRPO steps), shared by the tests below (one
+    module runs in one xdist worker): each reads it, and the control writes only into its own
+    `sft-control/`."""
     out = tmp_path_factory.mktemp("smoke") / "run"
     proc = _train(out)
     assert proc.returncode == 0, proc.stderr[-3000:]
