@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 
 import pytest
+from conftest import run_main
 
 from data_gen.domain import get_domain
 from evals.cli import main as evals_main
@@ -133,12 +131,14 @@ def test_wrong_json_types_in_a_record_are_one_line_errors(tmp_path, capsys):
 def test_train_config_and_output_dir_errors_are_one_line(tmp_path, kind):
     config = tmp_path / "c.yaml"
     config.write_text("model: {name: embedded}\n")
-    argv = [sys.executable, "-m", "train", "--config", str(config)]
+    from train.main import main
+
+    argv = ["--config", str(config)]
     if kind == "folder":
         argv[-1] = str(tmp_path)
     else:  # under a file: no one, root included, can create it
         argv += ["--output-dir", str(config / "run")]
-    proc = subprocess.run(argv, capture_output=True, text=True, env=os.environ, timeout=120)
+    proc = run_main(main, *argv)
     assert proc.returncode == 2
     (line,) = proc.stderr.strip().splitlines()
     assert line.startswith("error:") and ("folder" in line or "writable" in line)

@@ -3,13 +3,13 @@ from __future__ import annotations
 import ast
 import csv
 import json
-import subprocess
-import sys
 
 import pytest
+from conftest import run_main
 
 from common.errors import ConfigError
 from data_gen.procedures import catbench_prompt
+from evals.cli import main
 from rewards.catbench import score_responses
 
 
@@ -48,9 +48,6 @@ def test_run_on_a_balanced_subset_completes_and_scores(catbench_dir, tiny_model,
     out = tmp_path / "cat"
     questions = catbench_dir / "catbench_test_real_2840.jsonl"
     cmd = [
-        sys.executable,
-        "-m",
-        "evals",
         "catbench",
         "run",
         "--model",
@@ -68,7 +65,7 @@ def test_run_on_a_balanced_subset_completes_and_scores(catbench_dir, tiny_model,
         "--output",
         str(out),
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    proc = run_main(main, *cmd)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = [json.loads(x) for x in (out / "catbench-A.jsonl").read_text().splitlines()]
     assert len(rows) == 200 and len({r["example_id"] for r in rows}) == 200
@@ -76,14 +73,7 @@ def test_run_on_a_balanced_subset_completes_and_scores(catbench_dir, tiny_model,
     summary = json.loads((out / "summary.json").read_text())["catbench/A"]
     assert summary["n"] == 200 and summary["status"] == "complete"
     assert summary["tc_pairs"] == 100  # both directions of every pair in the subset
-    rescored = json.loads(
-        subprocess.run(
-            [sys.executable, "-m", "evals", "catbench", "score", str(out / "catbench-A.jsonl")],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout
-    )
+    rescored = json.loads(run_main(main, "catbench", "score", str(out / "catbench-A.jsonl")).stdout)
     assert rescored == score_responses(rows, "A")
     assert {k: summary[k] for k in rescored} == rescored
 
@@ -92,9 +82,6 @@ def test_unreadable_question_file_is_one_line_error(tmp_path, tiny_model):
     bad = tmp_path / "q.jsonl"
     bad.write_text('{"title": "x"}\n')
     cmd = [
-        sys.executable,
-        "-m",
-        "evals",
         "catbench",
         "run",
         "--model",
@@ -104,7 +91,7 @@ def test_unreadable_question_file_is_one_line_error(tmp_path, tiny_model):
         "--output",
         str(tmp_path / "o"),
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    proc = run_main(main, *cmd)
     assert proc.returncode == 2 and f"{bad}:1: steps: missing" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 

@@ -8,6 +8,7 @@ import sys
 import time
 
 import pytest
+from conftest import run_main
 
 from data_gen.domain import get_domain
 from data_gen.records import read_records
@@ -15,10 +16,8 @@ from evals.cli import main
 from evals.metbench_run import MetbenchOptions, plan, summarize_task, trace_budget
 
 
-def evals(*argv: str, check: bool = True, env: dict | None = None) -> subprocess.CompletedProcess:
-    proc = subprocess.run(
-        [sys.executable, "-m", "evals", *argv], capture_output=True, text=True, timeout=600, env=env
-    )
+def evals(*argv: str, check: bool = True) -> subprocess.CompletedProcess:
+    proc = run_main(main, *argv)
     if check:
         assert proc.returncode == 0, proc.stderr[-2000:]
     return proc

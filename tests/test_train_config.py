@@ -1,7 +1,5 @@
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -82,7 +80,7 @@ def test_missing_config_file(tmp_path, capsys):
     assert "config file not found" in capsys.readouterr().err
 
 
-def test_missing_model_and_absent_lora_targets_fail_before_training(tmp_path, tiny_model):
+def test_missing_model_and_absent_lora_targets_fail_before_training(tmp_path, tiny_model, capsys):
     cases = [
         (f"model: {{name: {tmp_path / 'no-such-model'}}}\n", "not found"),
         (
@@ -93,23 +91,9 @@ def test_missing_model_and_absent_lora_targets_fail_before_training(tmp_path, ti
     for text, message in cases:
         path = tmp_path / "c.yaml"
         path.write_text(text)
-        proc = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "train",
-                "--config",
-                str(path),
-                "--output-dir",
-                str(tmp_path / "out"),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert proc.returncode == 2, proc.stderr
-        lines = proc.stderr.strip().splitlines()
-        assert len(lines) == 1 and message in lines[0], proc.stderr
+        assert main(["--config", str(path), "--output-dir", str(tmp_path / "out")]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], lines
         assert not (tmp_path / "out" / "checkpoint-1").exists()
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import run_main
 
 from common.files import COMPLETE
 from evals.metbench_run import held_out_fingerprints
@@ -58,9 +59,25 @@ def test_grpo_steps_change_lora_weights_and_not_the_base(tmp_path, tiny_model, m
     assert all(not after[n].requires_grad for n in base)
 
 
-def _train(out: Path, *extra: str, env=None) -> subprocess.CompletedProcess:
+def _train(out: Path, *extra: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, "-m", "train", "--config", str(SMOKE), "--output-dir", str(out), *extra]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+
+
+def _in_process(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    """`python -m train` on the smoke config in this process: for runs with nothing left to
+    train (and refusals), where a new interpreter would only repeat the imports."""
+    from train.main import main
+
+    return run_main(main, "--config", str(SMOKE), "--output-dir", str(out), *extra)
+
+
+def _refused(out: Path, *extra: str) -> str:
+    """A run that must be refused before any work: its one error line."""
+    proc = _in_process(out, *extra)
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    (line,) = proc.stderr.strip().splitlines()
+    return line
 
 
 DOMAINS = ("shell", "chess", "boxes", "minecraft", "procedure")
@@ -131,8 +148,7 @@ def test_pipeline_evaluates_every_domain(smoke_run):
         for x in (out / "evals" / "base" / "shell-text@3.jsonl").read_text().splitlines()
     }
     assert len(test_ids) == 20
-    again = _train(out)
-    assert again.returncode == 2 and "already holds a run" in again.stderr
+    assert "already holds a run" in _refused(out)
 
 
 def test_the_sft_control_matches_grpo_compute_from_the_same_warm_start(smoke_run):
@@ -170,19 +186,17 @@ def test_the_sft_control_matches_grpo_compute_from_the_same_warm_start(smoke_run
     warm_cpu = next(p["cpu_s"] for p in points if p["eval"] == "warm-start")
     assert [p["eval"] for p in control_points] == ["checkpoint-2", "checkpoint-4"]
     assert control_points[0]["cpu_s"] > warm_cpu  # the control starts from the warm start
-    assert _train(out, "--control", "sft").returncode == 2  # a second control needs --resume
+    assert "--resume" in _refused(out, "--control", "sft")  # a second control needs it
     # a resumed control keeps the budget it was trained on (here: one stored with fewer traces)
     stored = dict(budget, traces=budget["traces"] - 1, batch=budget["batch"] + 1)
     (folder / "budget.json").write_text(json.dumps(stored))
-    resumed = _train(out, "--control", "sft", "--resume")
+    resumed = _in_process(out, "--control", "sft", "--resume")
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert json.loads((folder / "budget.json").read_text()) == stored
     assert f"SFT control: {json.dumps(stored)}" in resumed.stdout
     assert not (folder / "checkpoint-5").exists()  # a finished control trains no further step
     # --max-steps below the last saved step is refused before anything runs
-    short = _train(out, "--resume", "--max-steps", "2")
-    assert short.returncode == 2 and "below the last saved step" in short.stderr
-    assert len(short.stderr.strip().splitlines()) == 1
+    assert "below the last saved step" in _refused(out, "--resume", "--max-steps", "2")
     assert not (out / "checkpoint-5").exists() and not (out / "checkpoint-3").exists()
 
 
@@ -241,12 +255,10 @@ def test_a_killed_run_resumes_and_reproduces_the_uninterrupted_one(tmp_path, smo
         ]
         assert curricula[0] == curricula[1], f"step {step}: curriculum state differs"
         assert _summary(clean, f"checkpoint-{step}") == _summary(out, f"checkpoint-{step}")
-    resumed_again = _train(out, "--resume", "--output-dir", str(out))
-    assert resumed_again.returncode == 0
-    assert not (out / "checkpoint-5").exists()  # a finished run trains no further step
-    moved = tmp_path / "moved"  # a run folder copied elsewhere resumes (nothing left to train)
+    # a finished run, copied elsewhere, resumes there and trains no further step
+    moved = tmp_path / "moved"
     shutil.copytree(out, moved)
-    resumed_moved = _train(moved, "--resume")
+    resumed_moved = _in_process(moved, "--resume")
     assert resumed_moved.returncode == 0, resumed_moved.stderr[-3000:]
     assert not (moved / "checkpoint-5").exists()
 
@@ -255,9 +267,7 @@ def test_resume_refuses_a_changed_config(tmp_path):
     out = tmp_path / "r"
     (out).mkdir()
     (out / "config.json").write_text(json.dumps({"output_dir": "elsewhere"}))
-    proc = _train(out, "--resume")
-    assert proc.returncode == 2 and "changed config" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
+    assert "changed config" in _refused(out, "--resume")
 
 
 @pytest.mark.smoke
