@@ -3,6 +3,7 @@ domain and at any length of the sweep, and no CaT-Bench recipe is ever training 
 
 from __future__ import annotations
 
+import functools
 import random
 from pathlib import Path
 
@@ -18,12 +19,19 @@ ROOT = Path(__file__).resolve().parent.parent
 ALL_DOMAINS = ROOT / "configs" / "all-domains.yaml"
 
 
-def _pool_and_plan():
+@functools.cache
+def _plan() -> tuple:
     cfg = load_config(ALL_DOMAINS)
     selections = plan(cfg.eval.metbench_options())
-    held = {e["fingerprint"] for s in selections for e in s.examples}
+    return cfg, selections, frozenset(e["fingerprint"] for s in selections for e in s.examples)
+
+
+def _pool_and_plan():
+    """The config, a new task pool that excludes the eval's examples, the selections and the
+    fingerprints of the examples they hold."""
+    cfg, selections, held = _plan()
     # records long enough for the sweep lengths too, so that tasks of every scored length are drawn
-    pool = TaskPool(cfg.data, max(20, stages.max_actions(cfg)), held)
+    pool = TaskPool(cfg.data, max(20, stages.max_actions(cfg)), set(held))
     return cfg, pool, selections, held
 
 

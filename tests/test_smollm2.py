@@ -81,7 +81,7 @@ def test_one_grpo_step_changes_the_lora_weights(smollm2, tmp_path, monkeypatch):
         num_generations=4,
         max_completion_length=16,
         mask_truncated_completions=False,
-        save_steps=1000,  # no checkpoint, no eval hook
+        save_strategy="no",  # no checkpoint, no eval hook (the eval is the test above)
         learning_rate=1e-3,
     )
     cfg.curriculum.enabled = False

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import torch
+import yaml
 from conftest import run_main
 
 from common.files import COMPLETE
@@ -272,7 +273,12 @@ def test_resume_refuses_a_changed_config(tmp_path):
 
 @pytest.mark.smoke
 def test_two_process_cpu_launch_writes_one_report(tmp_path):
-    out = tmp_path / "ddp"
+    """The smoke config's training under two processes; its evals (the main process's alone)
+    on the shell game only."""
+    out, config = tmp_path / "ddp", tmp_path / "ddp.yaml"
+    recipe = yaml.safe_load(SMOKE.read_text())
+    recipe["eval"] |= {"domains": ["shell"], "sweep": [], "limits": {}, "catbench": None}
+    config.write_text(yaml.safe_dump(recipe))
     cmd = [
         sys.executable,
         "-m",
@@ -282,7 +288,7 @@ def test_two_process_cpu_launch_writes_one_report(tmp_path):
         "-m",
         "train",
         "--config",
-        str(SMOKE),
+        str(config),
         "--output-dir",
         str(out),
     ]
@@ -291,7 +297,7 @@ def test_two_process_cpu_launch_writes_one_report(tmp_path):
     assert proc.stdout.count("report: ") == 1
     assert (out / "report.md").exists()
     for name in ("base", "warm-start", "checkpoint-2", "checkpoint-4", "final"):
-        assert _summary(out, name)["shell/text@3"]["status"] == "complete"
+        assert _summary(out, name)["shell/text"]["status"] == "complete"
     state = json.loads((out / "checkpoint-4" / "trainer_state.json").read_text())
     assert state["global_step"] == 4
 
