@@ -267,7 +267,7 @@ def run_lm_eval(argv: list[str], folder: object) -> int:
 
     from lm_eval.__main__ import cli_evaluate
 
-    sys.argv = ["lm_eval", *argv, "--include_path", str(folder)]
+    saved, sys.argv = sys.argv, ["lm_eval", *argv, "--include_path", str(folder)]
     try:
         cli_evaluate()
     except ValueError as exc:
@@ -276,4 +276,6 @@ def run_lm_eval(argv: list[str], folder: object) -> int:
         raise ConfigError(
             f"lm_eval: {exc}; the statetrack tasks are {', '.join(task_names())} and the tag {TAG}"
         ) from None
+    finally:
+        sys.argv = saved
     return 0

@@ -157,7 +157,9 @@ def test_lm_eval_errors_are_one_line(tiny_model, tmp_path, capsys):
     _lm_eval_installed()
     base = ["lm-eval", "--out", str(tmp_path / "t"), "--model", "hf"]
     base += ["--model_args", f"pretrained={tiny_model}"]
+    argv = list(sys.argv)
     assert main([*base, "--tasks", "statetrack_shel"]) == 2
+    assert sys.argv == argv  # lm_eval's argv is set for its own CLI and put back
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith("error: lm_eval: Tasks not found: statetrack_shel; the statetrack")
     assert main([*base, "--tasks", "statetrack_shell", "--metadata", '{"limit": 0}']) == 2
