@@ -5,14 +5,16 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import subprocess
-import sys
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from unittest import mock
 
 import pytest
+from conftest import run_main
 
+from evals.backends import api
 from evals.backends.api import APIBackend
+from evals.cli import main
 
 KEY = "sk-test-secret-123"
 
@@ -90,36 +92,16 @@ def server(request):
 
 
 def _run(server, out, extra=()):
-    env = dict(os.environ, LOOPBACK_KEY=KEY)
-    cmd = [
-        sys.executable,
-        "-m",
-        "evals",
-        "metbench",
-        "run",
-        "--backend",
-        "api",
-        "--model",
-        "m",
-        "--base-url",
-        server.url,
-        "--api-key-env",
-        "LOOPBACK_KEY",
-        "--domains",
-        "shell",
-        "--limit",
-        "40",
-        "--actions",
-        "4",
-        "--workers",
-        "4",
-        "--retries",
-        "2",
-        "--output",
-        str(out),
-        *extra,
-    ]
-    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    """`evals metbench run --backend api` against `server`, in this process, its waits between
+    retries skipped (the waits are the backend's tests below)."""
+    argv = ["metbench", "run", "--backend", "api", "--model", "m", "--base-url", server.url]
+    argv += ["--api-key-env", "LOOPBACK_KEY", "--domains", "shell", "--limit", "40"]
+    argv += ["--actions", "4", "--workers", "4", "--retries", "2", "--output", str(out), *extra]
+    with (
+        mock.patch.dict(os.environ, {"LOOPBACK_KEY": KEY}),
+        mock.patch.object(api.time, "sleep", lambda seconds: None),
+    ):
+        return run_main(main, *argv)
 
 
 def _rows(out):
@@ -273,11 +255,10 @@ def test_retry_after_is_honoured(monkeypatch):
 
 
 @pytest.mark.parametrize("value", ["-1", "0", "nan"])
-def test_bad_timeouts_are_one_line_errors(value, tmp_path):
-    env = dict(os.environ, K=KEY)
-    argv = [sys.executable, "-m", "evals", "metbench", "run", "--backend", "api", "--model", "m"]
-    argv += ["--api-key-env", "K", "--timeout", value, "--output", str(tmp_path / "x")]
-    proc = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=120)
+def test_bad_timeouts_are_one_line_errors(value, tmp_path, monkeypatch):
+    monkeypatch.setenv("K", KEY)
+    argv = ["metbench", "run", "--backend", "api", "--model", "m", "--api-key-env", "K"]
+    proc = run_main(main, *argv, "--timeout", value, "--output", str(tmp_path / "x"))
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--timeout" in proc.stderr
     assert not (tmp_path / "x").exists()
 

@@ -122,20 +122,23 @@ def test_lm_eval_equals_the_runners_on_every_domain(
         assert got == cat_summary["catbench/A"][metric], metric
 
 
-def test_lm_eval_on_a_vlm_equals_the_runner_on_image_actions(tiny_vlm, task_folder, tmp_path):
-    """`lm_eval --model hf-multimodal` on the image tasks: the same responses and figures as
-    `evals metbench run --modalities image` on the same examples."""
+def test_lm_eval_on_a_vlm_equals_the_runner_on_image_actions(tiny_vlm, tmp_path):
+    """`lm_eval --model hf-multimodal` on the image tasks, through `evals lm-eval` in this
+    process: the same responses and figures as `evals metbench run --modalities image` on the
+    same examples."""
     _lm_eval_installed()
     names = [d for d, spec in domains().items() if spec.takes("images")]
     out = tmp_path / "lm"
     lm_args = [
         *("--model", "hf-multimodal", "--model_args", f"pretrained={tiny_vlm},dtype=float32"),
-        *("--device", "cpu", "--include_path", str(task_folder), "--batch_size", "1"),
+        *("--device", "cpu", "--batch_size", "1"),
         *("--tasks", ",".join(f"statetrack_{n}_image" for n in names)),
         *("--metadata", json.dumps({"limit": LIMIT, "prompt": "training", "actions": 3})),
         *("--gen_kwargs", f"max_gen_toks={TOKENS}", "--output_path", str(out), "--log_samples"),
     ]
-    results = _lm_eval(lm_args, out)
+    assert main(["lm-eval", "--out", str(tmp_path / "tasks"), *lm_args]) == 0
+    (results_file,) = out.rglob("results_*.json")
+    results = json.loads(results_file.read_text())["results"]
     run = tmp_path / "run"
     met = ["--model", str(tiny_vlm), "--max-tokens", str(TOKENS), "--batch-size", "1"]
     met += ["--domains", *names, "--modalities", "image", "--actions", "3"]

@@ -66,8 +66,9 @@ def _train(out: Path, *extra: str) -> subprocess.CompletedProcess:
 
 
 def _in_process(out: Path, *extra: str) -> subprocess.CompletedProcess:
-    """`python -m train` on the smoke config in this process: for runs with nothing left to
-    train (and refusals), where a new interpreter would only repeat the imports."""
+    """`python -m train` on the smoke config in this process (a new interpreter would only
+    repeat the imports): resumes and refusals. Runs that are killed, and the uninterrupted
+    run a resumed one is compared with, are subprocesses."""
     from train.main import main
 
     return run_main(main, "--config", str(SMOKE), "--output-dir", str(out), *extra)
@@ -225,7 +226,7 @@ def test_a_killed_run_resumes_and_reproduces_the_uninterrupted_one(tmp_path, smo
     done_before = {p.name for p in (out / "evals").iterdir() if (p / COMPLETE).exists()}
     stamps = {n: (out / "evals" / n / "summary.json").stat().st_mtime_ns for n in done_before}
     warm = (out / "warm-start" / COMPLETE).stat().st_mtime_ns
-    resumed = _train(out, "--resume")
+    resumed = _in_process(out, "--resume")
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     # finished work is not redone
     assert (out / "warm-start" / COMPLETE).stat().st_mtime_ns == warm

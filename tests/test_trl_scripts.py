@@ -71,6 +71,7 @@ def test_trl_sft_then_trl_grpo_with_the_rewards_by_dotted_path(exported, tiny_mo
         "--max_steps", "300",  # about 15 s: enough for answers that are sometimes right
         "--learning_rate", "5e-3",
         "--per_device_train_batch_size", "16",
+        script=True,  # what `trl sft` runs (the `trl` launcher itself is run for grpo below)
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = tmp_path / "grpo"
