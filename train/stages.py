@@ -13,7 +13,7 @@ from transformers import TrainerCallback
 
 from common.checkpoints import checkpoint_step, checkpoints
 from common.errors import DataError
-from common.files import COMPLETE, read_json_object
+from common.files import COMPLETE, atomic_path, read_json_object
 from data_gen.domain import get_domain, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.models import processing_class
@@ -218,13 +218,10 @@ def warm_start(
     last = checkpoints(ckpt_dir)
     trainer.train(resume_from_checkpoint=str(last[-1]) if resume and last else None)
     if trainer.accelerator.is_main_process:
-        tmp = out / "warm-start.tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        trainer.save_model(str(tmp))
-        tokenizer.save_pretrained(tmp)
-        (tmp / COMPLETE).touch()
-        shutil.rmtree(final, ignore_errors=True)
-        tmp.rename(final)
+        with atomic_path(final, directory=True) as tmp:
+            trainer.save_model(str(tmp))
+            tokenizer.save_pretrained(tmp)
+            (tmp / COMPLETE).touch()
     trainer.accelerator.wait_for_everyone()
     return str(final)
 
