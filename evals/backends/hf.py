@@ -198,22 +198,14 @@ class HFBackend:
 
     def _inputs(self, batch: list[tuple]) -> dict:
         """Left-padded model inputs of a batch (pixel values too for a VLM's images)."""
-        import torch
-
         if self.processor is not None:
             texts = [text for _, _, text, _ in batch]
             images = [imgs for *_, imgs in batch] if batch[0][3] else None
             return dict(
                 self.processor(text=texts, images=images, padding=True, return_tensors="pt")
             )
-        pad = self.tokenizer.pad_token_id
-        width = max(len(ids) for _, ids, *_ in batch)
-        return {
-            "input_ids": torch.tensor([[pad] * (width - len(ids)) + ids for _, ids, *_ in batch]),
-            "attention_mask": torch.tensor(
-                [[0] * (width - len(ids)) + [1] * len(ids) for _, ids, *_ in batch]
-            ),
-        }
+        ids = {"input_ids": [ids for _, ids, *_ in batch]}
+        return dict(self.tokenizer.pad(ids, padding=True, return_tensors="pt"))
 
     def _generate_batch(self, batch: list[tuple]) -> list[dict]:
         import torch
