@@ -19,7 +19,7 @@ from common.checkpoints import checkpoint_step, checkpoints
 from common.cli import OneLineParser
 from common.config import config_changes
 from common.errors import ConfigError, DataError
-from common.files import COMPLETE
+from common.files import COMPLETE, atomic_path
 from evals.rundir import CONTROL_DIR
 from train.config import EMBEDDED, TrainConfig, load_config
 
@@ -89,10 +89,11 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
         if is_main and not (path / COMPLETE).exists():
             from train.default_model import build_default_model
 
-            shutil.rmtree(path, ignore_errors=True)
+            shutil.rmtree(path, ignore_errors=True)  # a build older runs left unfinished
             names = [t.domain for t in cfg.data.tasks] + list(cfg.eval.domains)
-            build_default_model(path, cfg.model.embedded, list(dict.fromkeys(names)))
-            (path / COMPLETE).touch()
+            with atomic_path(path, directory=True) as tmp:
+                build_default_model(tmp, cfg.model.embedded, list(dict.fromkeys(names)))
+                (tmp / COMPLETE).touch()
         return str(path)
     name = resolve_model(cfg.model.name)
     try:
@@ -148,8 +149,10 @@ def _finish(cfg: TrainConfig, folder: Path, last_step: int, policy: str, device:
 
     saved = folder / f"checkpoint-{last_step}"
     if _eval_done(folder, saved.name):
-        shutil.rmtree(folder / "evals" / "final", ignore_errors=True)
-        shutil.copytree(folder / "evals" / saved.name, folder / "evals" / "final")
+        final = folder / "evals" / "final"
+        shutil.rmtree(final, ignore_errors=True)  # copied before: the copy is made again
+        with atomic_path(final, directory=True) as tmp:
+            shutil.copytree(folder / "evals" / saved.name, tmp, dirs_exist_ok=True)
     elif not _eval_done(folder, "final"):
         evaluate(cfg, folder, "final", policy, str(folder / "final"), device)
 
