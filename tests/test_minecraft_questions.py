@@ -20,16 +20,19 @@ def metbench_generate(split: str, seed: int, n: int) -> list[dict]:
     return list(generate(MinecraftConfig(), split, seed, n))
 
 
-ROWS = metbench_generate("test", 0, 500)
+@pytest.fixture(scope="module")
+def rows() -> list[dict]:
+    """500 test rows, built when a test here asks for them (not at collection)."""
+    return metbench_generate("test", 0, 500)
 
 
-def test_every_four_way_row_has_one_true_next_state_and_four_distinct_candidates():
-    for row in ROWS:
+def test_every_four_way_row_has_one_true_next_state_and_four_distinct_candidates(rows):
+    for row in rows:
         cands = row["candidate_states"]
         assert len(cands) == 4 and len(set(cands)) == 4
         assert 1 <= row["correct_choice"] <= 4
     # recompute the true next state from the episode the row came from
-    for row in ROWS[:150]:
+    for row in rows[:150]:
         j = int(row["episode_id"].rsplit("-", 1)[1])
         ep = sim_episode("test", 0, j, None, 0.15)
         invs = mclog.inventories(ep)
@@ -40,22 +43,22 @@ def test_every_four_way_row_has_one_true_next_state_and_four_distinct_candidates
         assert row["candidate_states"].index(matches[0]) + 1 == row["correct_choice"]
 
 
-def test_rows_are_deterministic_and_the_answer_position_is_shuffled():
+def test_rows_are_deterministic_and_the_answer_position_is_shuffled(rows):
     again = list(metbench_generate("test", 0, 50))
-    assert again == ROWS[:50]
+    assert again == rows[:50]
     assert list(metbench_generate("test", 1, 50)) != again
-    positions = {r["correct_choice"] for r in ROWS}
+    positions = {r["correct_choice"] for r in rows}
     assert positions == {1, 2, 3, 4}
 
 
-def test_train_and_test_rows_share_no_fingerprint():
+def test_train_and_test_rows_share_no_fingerprint(rows):
     train = {get_domain("minecraft").fingerprint(r) for r in metbench_generate("train", 0, 500)}
-    test = {get_domain("minecraft").fingerprint(r) for r in ROWS}
+    test = {get_domain("minecraft").fingerprint(r) for r in rows}
     assert not train & test  # episodes spawn at seeded positions, so even first steps differ
 
 
-def test_rows_load_through_the_benchmark_selection_and_prompt():
-    selected = select_examples(ROWS, "minecraft", limit=20, actions=None)
+def test_rows_load_through_the_benchmark_selection_and_prompt(rows):
+    selected = select_examples(rows, "minecraft", limit=20, actions=None)
     assert len(selected) == 20
     text = task_messages(selected[0], "minecraft", "text", "paper")[0]["content"]
     assert selected[0]["action"] in text and "Choice 4:" in text
