@@ -69,3 +69,12 @@ def build_tiny_vlm(path: Path, **vision) -> Path:
 @pytest.fixture(scope="session")
 def tiny_vlm(tmp_path_factory) -> Path:
     return build_tiny_vlm(tmp_path_factory.mktemp("tiny-vlm"))
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Modules with end-to-end runs (marked smoke or real_model) first: under pytest-xdist the
+    longest modules start at once and the short ones fill in behind them."""
+    long = {
+        i.path for i in items if i.get_closest_marker("smoke") or i.get_closest_marker("real_model")
+    }
+    items.sort(key=lambda item: item.path not in long)
