@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from common.files import read_json_object
-from evals.summaries import collect, fmt_ci, main_keys
+from evals.summaries import collect, fmt_ci, main_keys, markdown_table
 
 
 def _cell(s: dict | None) -> str:
@@ -50,11 +50,11 @@ def write_model_card(out: Path, model_name: str, base_path: str, report: Path) -
         "",
         "Held-out accuracy with 95% intervals:",
         "",
-        "| task | " + " | ".join(label for label, _ in runs) + " |",
-        "|---" * (len(runs) + 1) + "|",
+        *markdown_table(
+            ["task", *(label for label, _ in runs)],
+            [[key, *(_cell(s.get(key)) for _, s in runs)] for key in keys],
+        ),
     ]
-    for key in keys:
-        lines.append(f"| {key} | " + " | ".join(_cell(s.get(key)) for _, s in runs) + " |")
     card = out / "README.md"
     card.write_text("\n".join(lines) + "\n")
     if (out / "final").is_dir():

@@ -272,28 +272,26 @@ def _metbench_lines(
     return lines
 
 
+def _catbench_cells(m: dict) -> list[str]:
+    """A CaT-Bench summary's cells: P/R/F1 per class, macro F1, TC, parse and yes rates, n."""
+    if "macro_f1" not in m:
+        return ["no scored rows", *[""] * 6]
+    rates = [
+        f"{m['macro_f1']:.3f}",
+        f"{m['tc']:.2f}",
+        f"{m['unparsed']:.3f}",
+        f"{m['yes_rate']:.3f}",
+    ]
+    return [_prf(m, "dep"), _prf(m, "nondep"), *rates, str(m["n"])]
+
+
 def _catbench_lines(runs: list[tuple[str, dict]], cat: list[str], out_dir: Path) -> list[str]:
     """The CaT-Bench section: P/R/F1 per class, temporal consistency, parse and yes rates."""
     _plot_catbench(runs, cat, out_dir / "catbench.png")
-    lines = [
-        "## CaT-Bench",
-        "",
-        "| run | setting | Dep P/R/F1 | NonDep P/R/F1 | macro F1 | "
-        "TC % | unparsed | yes-rate | n |",
-        "|---" * 9 + "|",
-    ]
-    for label, s in runs:
-        for k in cat:
-            if k in s and "macro_f1" not in s[k]:
-                lines.append(f"| {label} | {k[9:]} | no scored rows |" + " |" * 6)
-            elif k in s:
-                m = s[k]
-                lines.append(
-                    f"| {label} | {k[9:]} | {_prf(m, 'dep')} | {_prf(m, 'nondep')} | "
-                    f"{m['macro_f1']:.3f} | {m['tc']:.2f} | {m['unparsed']:.3f} | "
-                    f"{m['yes_rate']:.3f} | {m['n']} |"
-                )
-    return [*lines, "", "![CaT-Bench](catbench.png)", ""]
+    header = ["run", "setting", "Dep P/R/F1", "NonDep P/R/F1", "macro F1", "TC %", "unparsed"]
+    header += ["yes-rate", "n"]
+    rows = [[label, k[9:], *_catbench_cells(s[k])] for label, s in runs for k in cat if k in s]
+    return ["## CaT-Bench", "", *markdown_table(header, rows), "", "![CaT-Bench](catbench.png)", ""]
 
 
 def write_report(dirs: list[str], out: str | None = None) -> Path:

@@ -14,7 +14,7 @@ from common.checkpoints import checkpoints
 from common.files import read_json_object
 from evals.paired import cell, compare_baseline, compare_evals, rows_file
 from evals.rundir import CONTROL_DIR, compute_points
-from evals.summaries import bounds, collect, fmt_ci
+from evals.summaries import bounds, collect, fmt_ci, markdown_table
 
 _STEP = re.compile(r"checkpoint-(\d+)")
 
@@ -152,10 +152,10 @@ def verdict_lines(out: Path, keys: list[str]) -> list[str]:
         "sign test for partial scores such as chess squares); `better` or `worse` only at "
         "p < 0.05, else `same`. The accuracies keep their unpaired 95% intervals.",
         "",
-        "| task | warm start | GRPO | GRPO vs warm start | SFT control | GRPO vs control | "
-        "no tracking | GRPO vs no tracking |",
-        "|---|---|---|---|---|---|---|---|",
     ]
+    header = ["task", "warm start", "GRPO", "GRPO vs warm start", "SFT control"]
+    header += ["GRPO vs control", "no tracking", "GRPO vs no tracking"]
+    rows = []
     for key in keys:
         c = control_last.get(key) if control_last else None
         copy = (last.get(key) or {}).get("baseline")  # e.g. chess: copy the start board
@@ -168,8 +168,8 @@ def verdict_lines(out: Path, keys: list[str]) -> list[str]:
             fmt_ci(copy) if copy else "",
             cell(compare_baseline(last_dir, key)) if copy else "n/a",
         ]
-        lines.append(f"| {key} | " + " | ".join(cells) + " |")
-    return [*lines, "", *_compute_lines(out), ""]
+        rows.append([key, *cells])
+    return [*lines, *markdown_table(header, rows), "", *_compute_lines(out), ""]
 
 
 def sampled_completions(history: list[dict], batch: int) -> tuple[int, int] | None:
