@@ -2,8 +2,10 @@
 
 Each function has TRL's signature `f(prompts, completions, **columns) -> list[float | None]`,
 accepts standard (string) and conversational (message list) completions, reads per-example
-fields from dataset columns (and from a JSON `meta` column when present), and never raises:
-a row that cannot be scored gets 0.0 (correctness) or None (not applicable), and is logged.
+fields from dataset columns (and from a JSON `meta` column when present). Malformed columns
+(not a list, a length other than the completions', a `meta` that is not a JSON object) are
+the caller's bug and raise one ValueError naming the column; a row that cannot be scored
+gets 0.0 (correctness) or None (not applicable), and is logged.
 
 Which scorer a row gets is the caller's choice (`scorer_for`, e.g. by the row's domain), so
 this package needs no registry of domains.
@@ -47,23 +49,62 @@ def completion_text(completion: Any) -> str:
     return "" if completion is None else str(completion)
 
 
+# Keyword arguments TRL passes beside the dataset's columns (not one value per completion).
+TRL_KWARGS = frozenset({"trainer_state", "log_extra", "log_metric", "environments"})
+
+
 @lru_cache(maxsize=1024)
-def _meta(text: str) -> dict:
-    value = json.loads(text)
-    return value if isinstance(value, dict) else {}
+def _meta(text: str) -> dict | None:
+    try:
+        value = json.loads(text)
+    except (json.JSONDecodeError, RecursionError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def _is_list(value: Any) -> bool:
+    return isinstance(value, (list, tuple))
+
+
+def check_columns(completions: Any, columns: dict[str, Any]) -> int:
+    """The number of completions; a ValueError naming the column when `completions` or a
+    column (prompts included) is not a list of one value per completion."""
+    if not _is_list(completions):
+        raise ValueError(
+            f"completions must be a list, one per completion, not {type(completions).__name__}"
+        )
+    n = len(completions)
+    for name, value in columns.items():
+        if name in TRL_KWARGS or (name == "prompts" and value is None):
+            continue
+        if not _is_list(value):
+            raise ValueError(
+                f"column {name!r} must be a list, one value per completion, "
+                f"not {type(value).__name__}"
+            )
+        if len(value) != n:
+            raise ValueError(f"column {name!r} has {len(value)} values for {n} completions")
+    return n
 
 
 def rows_from_columns(n: int, columns: dict[str, Any]) -> list[dict]:
-    """Per-completion rows from TRL's column lists (a JSON `meta` column is merged in)."""
-    lists = {k: v for k, v in columns.items() if isinstance(v, (list, tuple)) and len(v) == n}
+    """Per-completion rows from TRL's column lists (a JSON `meta` column is merged in); the
+    columns are checked first (`check_columns`)."""
+    check_columns([None] * n, columns)
+    lists = {k: v for k, v in columns.items() if k not in TRL_KWARGS and k != "prompts"}
     rows = []
     for i in range(n):
         row = {k: v[i] for k, v in lists.items()}
         meta = row.pop("meta", None)
         if isinstance(meta, str):
-            row = {**_meta(meta), **row}
+            parsed = _meta(meta)
+            if parsed is None:
+                raise ValueError(f"column 'meta', row {i}: not a JSON object: {meta[:60]!r}")
+            row = {**parsed, **row}
         elif isinstance(meta, dict):
             row = {**meta, **row}
+        elif meta is not None:
+            raise ValueError(f"column 'meta', row {i}: not a JSON object ({type(meta).__name__})")
         rows.append(row)
     return rows
 
@@ -142,8 +183,11 @@ def reward_func(
     warned: list[Exception] = []
 
     def reward(prompts: Sequence | None = None, completions: Sequence | None = None, **columns):
-        completions = list(completions or [])
-        rows = rows_from_columns(len(completions), columns)
+        try:
+            n = check_columns(completions, {"prompts": prompts, **columns})
+            rows = rows_from_columns(n, columns)
+        except ValueError as exc:
+            raise ValueError(f"reward {name}: {exc}") from None
         out: list[float | None] = []
         for completion, row in zip(completions, rows, strict=True):
             if only is not None and row.get("domain") not in only:

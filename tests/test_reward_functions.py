@@ -206,3 +206,72 @@ def test_a_reward_limited_to_domains_leaves_other_rows_unscored():
     assert [f.__name__ for f in funcs] == ["correctness:shell", "correctness:chess"]
     with pytest.raises(ConfigError, match="given twice"):
         build_rewards([RewardSpec("format"), RewardSpec("format", 0.5)], scorer_for)
+
+
+MALFORMED = {
+    "a target column shorter than the completions": (
+        {"completions": ["FINAL ANSWER: 1"] * 3, "domain": ["shell"] * 3, "target": ["1"]},
+        "column 'target' has 1 values for 3 completions",
+    ),
+    "completions as one string": (
+        {"completions": "FINAL ANSWER: 1", "domain": ["shell"], "target": ["1"]},
+        "completions must be a list",
+    ),
+    "completions missing": ({"domain": ["shell"], "target": ["1"]}, "completions must be a list"),
+    "domain as a scalar": (
+        {"completions": ["FINAL ANSWER: 1"], "domain": "shell", "target": ["1"]},
+        "column 'domain' must be a list",
+    ),
+    "prompts of another length": (
+        {"prompts": ["p"] * 2, "completions": ["FINAL ANSWER: 1"], "domain": ["shell"]},
+        "column 'prompts' has 2 values for 1 completions",
+    ),
+    "meta not JSON": (
+        {"completions": ["x"], "domain": ["shell"], "target": ["1"], "meta": ["{not json"]},
+        "column 'meta', row 0: not a JSON object",
+    ),
+    "meta a JSON list": (
+        {"completions": ["x"], "domain": ["shell"], "target": ["1"], "meta": ["[1, 2]"]},
+        "column 'meta', row 0: not a JSON object",
+    ),
+    "meta a number": (
+        {"completions": ["x"], "domain": ["shell"], "target": ["1"], "meta": [3]},
+        "column 'meta', row 0: not a JSON object (int)",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(REWARDS))
+@pytest.mark.parametrize("case", sorted(MALFORMED))
+def test_every_reward_refuses_malformed_columns_naming_the_column(name, case):
+    kwargs, message = MALFORMED[case]
+    with pytest.raises(ValueError, match=f"^reward {name}: ") as info:
+        REWARD_FUNCS[name](**kwargs)
+    assert message in str(info.value)
+
+
+def test_trl_kwargs_beside_the_columns_are_not_columns():
+    task = _shell_task()
+    out = correctness(
+        prompts=["p"],
+        completions=[f"FINAL ANSWER: {task['target']}"],
+        completion_ids=[[1, 2]],
+        trainer_state=object(),
+        log_extra=print,
+        log_metric=print,
+        **columns(task, 1),
+    )
+    assert out == [1.0]
+
+
+@pytest.mark.parametrize("case", sorted(MALFORMED))
+def test_trl_script_rewards_stop_in_one_line_on_malformed_columns(case, capsys):
+    from train import trl_rewards
+
+    kwargs, message = MALFORMED[case]
+    kwargs = {"domain": ["shell"], "target": ["1"], **kwargs}
+    with pytest.raises(SystemExit) as info:
+        trl_rewards.correctness(**kwargs)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and err.startswith("error: reward correctness")

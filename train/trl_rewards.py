@@ -4,18 +4,25 @@
 
 Each name in `rewards.functions.REWARDS` is a module attribute here, scoring a row with its
 domain's scorer (the `domain` column of a `python -m train.export` dataset). A dataset without
-the columns every reward reads stops the run in one line naming the fix.
+the columns every reward reads, or with a malformed column (not one value per completion, a
+`meta` that is not JSON), stops the run in one line naming the column.
 """
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from data_gen.domain import scorer_for
 from rewards.functions import REWARDS, RewardFunc, reward_func
 
 NEEDED = ("domain", "target")  # the scorer is the row's domain's; it compares with the target
+
+
+def _stop(message: str) -> NoReturn:
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(2)  # inside TRL's loop: one line, not a traceback
 
 
 def _checked(name: str) -> RewardFunc:
@@ -24,13 +31,14 @@ def _checked(name: str) -> RewardFunc:
     def reward(prompts: Sequence | None = None, completions: Sequence | None = None, **columns):
         missing = [c for c in NEEDED if c not in columns]
         if missing:
-            print(
-                f"error: reward {name}: the dataset has no {', '.join(missing)} column; "
-                "write it with python -m train.export",
-                file=sys.stderr,
+            _stop(
+                f"reward {name}: the dataset has no {', '.join(missing)} column; "
+                "write it with python -m train.export"
             )
-            raise SystemExit(2)  # inside TRL's loop: one line, not a traceback
-        return func(prompts, completions, **columns)
+        try:
+            return func(prompts, completions, **columns)
+        except ValueError as exc:  # a malformed column, named
+            _stop(str(exc))
 
     reward.__name__ = reward.__qualname__ = name
     return reward
