@@ -148,6 +148,17 @@ def asked_order(i: int, j: int, way: str) -> tuple[int, int, str]:
     return (j + 1, i + 1, "after") if way == "after" else (i + 1, j + 1, "before")
 
 
+def question_key(row: dict) -> tuple:
+    """What makes a checked CaT-Bench question itself: its plan (title and steps), the step
+    pair and the direction asked; two rows with one key ask the same question."""
+    return (
+        row["title"],
+        tuple(row["steps"]),
+        tuple(row["step_pair_idx_asked_about"]),
+        question_direction(row),
+    )
+
+
 def check_question(row: dict) -> None:
     """Raise DataError("FIELD: why") unless `row` is a CaT-Bench question: text steps, a pair
     of them (i < j), a binary question that asks about that pair in its direction, a 0/1

@@ -15,7 +15,7 @@ from typing import Any, Literal
 from tqdm import tqdm
 
 from common.errors import ConfigError, DataError
-from data_gen.procedures import catbench_prompt, check_question
+from data_gen.procedures import catbench_prompt, check_question, question_key
 from data_gen.records import fingerprint, locate, read_records
 from evals.metbench_run import MAX_LIMIT, status
 from rewards.catbench import score_responses
@@ -205,12 +205,23 @@ def load_questions(spec: str) -> list[dict]:
             raise ConfigError(f"cannot read questions {spec!r} from the hub: {first}") from None
     if not rows:
         raise ConfigError(f"{spec}: no questions")
+    seen: dict[tuple, int] = {}
+
+    def where(index: int) -> str:
+        return locate(spec, index) if local else f"{spec} question {index + 1}"
+
     for index, row in enumerate(rows):
         try:
             check_question(row)
         except DataError as exc:
-            where = locate(spec, index) if local else f"{spec} question {index + 1}"
-            raise DataError(f"{where}: {exc}") from None
+            raise DataError(f"{where(index)}: {exc}") from None
+        first = seen.setdefault(question_key(row), index)
+        if first != index:
+            title, _, (i, j), way = question_key(row)
+            raise DataError(
+                f"{where(index)}: the same question as {where(first)} (plan {title!r}, steps "
+                f"{i + 1} and {j + 1}, {way}); a question may appear once"
+            )
     return rows
 
 

@@ -96,6 +96,27 @@ def test_unreadable_question_file_is_one_line_error(tmp_path, tiny_model):
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
+def test_a_question_asked_twice_is_refused_naming_both_lines(catbench_dir, tmp_path):
+    from common.errors import DataError
+    from evals.catbench_run import load_questions
+
+    real = (catbench_dir / "catbench_test_real_2840.jsonl").read_text().splitlines()
+    first = json.loads(real[0])
+    again = dict(first, label=1 - first["label"], question_idx=99)  # and contradicting it
+    path = tmp_path / "q.jsonl"
+    path.write_text("\n".join([real[0], real[1], "", json.dumps(again)]) + "\n")
+    with pytest.raises(DataError) as info:
+        load_questions(str(path))
+    message = str(info.value)
+    assert message.startswith(f"{path}:4: the same question as {path}:1 (plan ")
+    assert "steps 2 and 14, after" in message and "\n" not in message
+    # the same pair asked the other way round, or the same pair of another plan, is another
+    other_way = json.loads(next(line for line in real if '"direction": "before"' in line))
+    renamed = dict(first, title=first["title"] + " (2)")
+    path.write_text("\n".join([real[0], json.dumps(renamed), json.dumps(other_way)]) + "\n")
+    assert len(load_questions(str(path))) == 3
+
+
 def test_a_balanced_subset_holds_both_directions_of_half_dependent_pairs(catbench_dir):
     from evals.catbench_run import balanced_subset, load_questions
 
