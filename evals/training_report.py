@@ -6,15 +6,23 @@ checkpoint."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 from pathlib import Path
 
 from common.checkpoints import checkpoints
 from common.files import read_json_object
-from evals.paired import cell, compare_baseline, compare_evals, rows_file
+from evals.paired import (
+    cell,
+    compare,
+    compare_baseline,
+    compare_evals,
+    example_scores,
+    rows_file,
+)
 from evals.rundir import CONTROL_DIR, compute_points
-from evals.summaries import bounds, collect, fmt_ci, markdown_table
+from evals.summaries import KEY, bounds, collect, fmt_ci, markdown_table
 
 _STEP = re.compile(r"checkpoint-(\d+)")
 
@@ -170,7 +178,38 @@ def verdict_lines(out: Path, keys: list[str]) -> list[str]:
             cell(compare_baseline(last_dir, key)) if copy else "n/a",
         ]
         rows.append([key, *cells])
-    return [*lines, *markdown_table(header, rows), "", *_compute_lines(out), ""]
+    return [
+        *lines,
+        *markdown_table(header, rows),
+        "",
+        *length_lines(start_dir, keys, "the warm start"),
+        *length_lines(last_dir, keys, f"GRPO's step {grpo[-1][0]}"),
+        *_compute_lines(out),
+        "",
+    ]
+
+
+def length_lines(folder: Path, keys: list[str], who: str) -> list[str]:
+    """A flag for each task the eval `folder` (of model `who`) scores worse on fewer actions
+    than on more, by the paired test on the examples both lengths share (the sweep cuts the
+    same test records)."""
+    by_task: dict[str, list[tuple[int, str]]] = {}
+    for key in keys:
+        m = KEY.match(key)
+        if m and m["n"]:
+            by_task.setdefault(m["task"], []).append((int(m["n"]), key))
+    flags = []
+    for task, lengths in sorted(by_task.items()):
+        lengths.sort()
+        for (short, short_key), (long, long_key) in itertools.pairwise(lengths):
+            result = compare(example_scores(folder, short_key), example_scores(folder, long_key))
+            if result is not None and result.verdict() == "worse":
+                flags.append(
+                    f"**Not tracking state: {who} is worse on {task} at {short} actions than at "
+                    f"{long}** ({result.text()} on the same {result.n} examples): a habit of "
+                    "one length, not a tracked state."
+                )
+    return [" ".join(flags), ""] if flags else []
 
 
 def sampled_completions(history: list[dict], batch: int) -> tuple[int, int] | None:

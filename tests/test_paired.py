@@ -10,7 +10,7 @@ import pytest
 from statsmodels.stats.contingency_tables import mcnemar
 from statsmodels.stats.descriptivestats import sign_test
 
-from evals.paired import compare_baseline, compare_evals, example_scores
+from evals.paired import compare_baseline, compare_evals, example_scores, rows_file
 from rewards.stats import binomial_two_sided, paired
 
 
@@ -68,9 +68,9 @@ def test_no_discordant_pair_is_no_difference():
         paired([1.0], [1.0, 0.0])
 
 
-def _rows(folder, answers):
+def _rows(folder, answers, key="shell/text"):
     """Shell rows at 3 swaps whose targets are 1, 2, 3, 1, ...; answers[i] is the response."""
-    folder.mkdir(parents=True)
+    folder.mkdir(parents=True, exist_ok=True)
     rows = []
     for i, answer in enumerate(answers):
         target = 1 + i % 3
@@ -85,17 +85,19 @@ def _rows(folder, answers):
                 "response": f"FINAL ANSWER: {answer}",
             }
         )
-    (folder / "shell-text.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (folder / rows_file(key)).write_text("".join(json.dumps(r) + "\n" for r in rows))
     right = sum(a == 1 + i % 3 for i, a in enumerate(answers))
-    summary = {
-        "shell/text": {
+    path = folder / "summary.json"
+    summary = json.loads(path.read_text()) if path.exists() else {}
+    summary |= {
+        key: {
             "accuracy": right / len(answers),
             "accuracy_ci_lower": 0.0,
             "accuracy_ci_upper": 1.0,
             "baseline": {"accuracy": 0.3},
         }
     }
-    (folder / "summary.json").write_text(json.dumps(summary))
+    path.write_text(json.dumps(summary))
 
 
 def test_report_verdicts_are_paired_on_the_same_examples(tmp_path):
@@ -130,3 +132,26 @@ def test_report_verdicts_are_paired_on_the_same_examples(tmp_path):
     assert cells[3].startswith("better: +0.333") and "(n=60)" in cells[3]
     assert cells[5].startswith("same: +0.083")
     assert cells[7].startswith("better:")
+
+
+def test_the_report_flags_a_model_worse_on_fewer_actions_on_the_same_examples(tmp_path):
+    from evals.training_report import length_lines, verdict_lines
+
+    n = 60
+    truth = [1 + i % 3 for i in range(n)]
+    wrong = [t % 3 + 1 for t in truth]
+    run = tmp_path / "run"
+    keys = ["shell/text@5", "shell/text@10", "shell/text@20"]
+    for name in ("warm-start", "checkpoint-10"):
+        _rows(run / "evals" / name, truth[:50] + wrong[50:], "shell/text@10")
+        _rows(run / "evals" / name, truth[:45] + wrong[45:], "shell/text@20")
+    # the warm start does as well on 5 actions; GRPO's step 10 is right on only 20 at 5
+    _rows(run / "evals" / "warm-start", truth[:55] + wrong[55:], "shell/text@5")
+    _rows(run / "evals" / "checkpoint-10", truth[:20] + wrong[20:], "shell/text@5")
+    assert length_lines(run / "evals" / "warm-start", keys, "the warm start") == []
+    (flag, _) = length_lines(run / "evals" / "checkpoint-10", keys, "GRPO")
+    assert "GRPO is worse on shell/text at 5 actions than at 10" in flag
+    assert "-0.500" in flag and "same 60 examples" in flag and "20 actions" not in flag
+    text = "\n".join(verdict_lines(run, keys))
+    assert "GRPO's step 10 is worse on shell/text at 5 actions" in text
+    assert "the warm start is worse" not in text
