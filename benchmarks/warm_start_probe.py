@@ -21,6 +21,7 @@ import json
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -70,6 +71,13 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     parser.add_argument("--every", type=int, default=None, help="default: check_every")
     parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument(
+        "--lengths",
+        type=int,
+        nargs="+",
+        default=None,
+        help="check at these action counts too (default: the warm start's check_actions)",
+    )
     args = parser.parse_args()
 
     import torch
@@ -89,9 +97,10 @@ def main() -> None:
     batch = options["per_device_train_batch_size"]
     pool = task_pool(cfg)  # the run's pool (held-out inputs excluded), so the rows are the run's
     rows = warm_start_rows(cfg, pool)
-    tasks = check_tasks(cfg, pool)
-    check = [pool.sft_row(t) for t in tasks]
-    domains = [t["domain"] for t in tasks]
+    checks = {}
+    for n in args.lengths or [cfg.warm_start.check_actions]:
+        tasks = check_tasks(replace(cfg, warm_start=replace(cfg.warm_start, check_actions=n)), pool)
+        checks[n] = ([pool.sft_row(t) for t in tasks], [t["domain"] for t in tasks])
 
     optimizer = torch.optim.AdamW(model.parameters(), lr=options["learning_rate"], weight_decay=0)
     scheduler = get_scheduler(
@@ -116,7 +125,10 @@ def main() -> None:
                 "step": step + 1,
                 "lr": round(scheduler.get_last_lr()[0], 6),
                 "loss": round(loss.item(), 4),
-                "exact": exact_share(model, tokenizer, check, domains),
+                "exact": {
+                    n: exact_share(model, tokenizer, check_rows, names)
+                    for n, (check_rows, names) in checks.items()
+                },
                 "cpu_min": round((time.process_time() - cpu0) / 60, 2),
                 "wall_min": round((time.time() - wall0) / 60, 2),
             }
