@@ -118,3 +118,43 @@ def test_bad_export_options_are_one_line_errors(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("error:") for line in err), err
     assert "python -m train" in err[1]
+
+
+TEXT_CONFIGS = sorted(
+    p.name
+    for p in (ROOT / "configs").glob("*.yaml")
+    if "image" not in load_config(p).data.modalities
+)
+
+
+@pytest.mark.parametrize("name", TEXT_CONFIGS)
+def test_the_export_is_the_trainers_own_grpo_prompt_stream(name, tmp_path, monkeypatch):
+    """The rows the GRPO trainer is handed (its train_dataset, built by the training code)
+    and the export's, for every shipped text config, on a smaller record pool."""
+    import itertools
+    from types import SimpleNamespace
+
+    import trl
+
+    from train import stages
+
+    cfg = load_config(ROOT / "configs" / name)
+    # a smaller pool, fewer held-out examples to exclude: the same for both sides
+    cfg.data.records, cfg.eval.limit, cfg.eval.sweep_limit = 300, 20, 10
+    handed = {}
+
+    class Trainer:  # records what the training code hands TRL's trainer
+        def __init__(self, **kwargs):
+            handed.update(kwargs)
+
+    monkeypatch.setattr(trl, "GRPOTrainer", Trainer)
+    monkeypatch.setattr(stages, "processing_class", lambda policy: None)
+    monkeypatch.setattr(stages, "EvalHook", lambda *a, **k: SimpleNamespace(trainer=None))
+    pool = stages.task_pool(cfg)
+    curriculum = stages.Curriculum(cfg.curriculum) if cfg.curriculum.enabled else None
+    stages.build_grpo_trainer(cfg, "policy", pool, tmp_path / "run", "cpu", curriculum)
+    trained = list(itertools.islice(handed["train_dataset"], 48))
+    exported = list(read_records(export(cfg, 48, tmp_path / "export")))
+    keys = ("prompt", "domain", "target", "meta")
+    assert [[r[k] for k in keys] for r in exported] == [[r[k] for k in keys] for r in trained]
+    assert len({r["prompt"] for r in exported}) > 1

@@ -1,7 +1,8 @@
 """Training rows for TRL's own scripts: `python -m train.export --config C --n N --out DIR`
-writes `DIR/train.jsonl`, one row per task, drawn as `python -m train` draws its GRPO prompts
-(the config's domains and weights, `grpo.actions`, `data.seed`; held-out test inputs never
-appear). The columns are what the project's reward functions read (`prompt`, `domain`,
+writes `DIR/train.jsonl`, one row per task, the first N rows of the GRPO prompt stream
+`python -m train` draws (the same function gives both: domains and weights, `grpo.actions`
+or the curriculum's first level, the GRPO seed, one-domain generation batches; held-out test
+inputs never appear). The columns are what the project's reward functions read (`prompt`, `domain`,
 `target`, `meta`) and the oracle trace (`completion`), so `load_dataset(DIR)` feeds both
 
   trl sft  --model_name_or_path M --dataset_name DIR ...                   (a warm start)
@@ -31,16 +32,17 @@ def export(cfg: TrainConfig, n: int, out: str | Path, chat: bool = False) -> Pat
     """Write n GRPO rows of a config (with their oracle traces) to OUT/train.jsonl."""
     from data_gen.domain import get_domain
     from data_gen.records import write_records
-    from data_gen.tasks import ActionCounts
+    from train.curriculum import Curriculum
     from train.data import stream
-    from train.stages import task_pool
+    from train.stages import grpo_stream_options, task_pool
 
     check_range("--n", n, 1, 10_000_000)
     if "image" in cfg.data.modalities:
         raise ConfigError("export writes text prompts; train on images with python -m train")
     pool = task_pool(cfg, chat)
-    counts = ActionCounts.parse(cfg.grpo.actions)
-    tasks = itertools.islice(stream(pool, lambda: counts, cfg.data.seed, tasks=True), n)
+    curriculum = Curriculum(cfg.curriculum) if cfg.curriculum.enabled else None
+    options = grpo_stream_options(cfg, pool, curriculum)
+    tasks = itertools.islice(stream(**options, tasks=True), n)
     path = Path(out) / FILE
 
     def rows():
@@ -59,7 +61,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--config", required=True, help="a YAML file under configs/")
     parser.add_argument("--n", type=int, required=True, help="number of rows")
     parser.add_argument("--out", required=True, help="output folder (holds train.jsonl)")
-    parser.add_argument("--seed", type=int, default=None, help="overrides data.seed")
+    parser.add_argument(
+        "--seed", type=int, default=None, help="overrides the training seeds, as python -m train's"
+    )
     parser.add_argument(
         "--chat", action="store_true", help="prompts and completions as chat messages"
     )
@@ -67,7 +71,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg = load_config(args.config)
         if args.seed is not None:
-            cfg.data.seed = args.seed
+            from train.main import override
+
+            cfg = override(cfg, None, None, args.seed)
         path = export(cfg, args.n, args.out, args.chat)
     except (ConfigError, DataError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -346,6 +346,30 @@ def sft_control(
     return trainer.state.global_step
 
 
+def grpo_stream_options(cfg: TrainConfig, pool: TaskPool, curriculum: Curriculum | None) -> dict:
+    """The arguments of `train.data.stream` that GRPO's prompts are drawn with (the trainer's
+    dataset and `python -m train.export` alike): the GRPO seed, the prompts of one generation
+    batch over every process as a block, one domain per block when configured, and N from the
+    curriculum's current level (else `grpo.actions`) at the time each row is drawn."""
+    options = {**cfg.grpo.options}
+    fixed = ActionCounts.parse(cfg.grpo.actions)
+
+    class Counts:  # read by the data stream at the time each row is drawn
+        def __call__(self) -> ActionCounts:
+            return curriculum.counts() if curriculum is not None else fixed
+
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    steps = options.get("steps_per_generation") or options["gradient_accumulation_steps"]
+    block = options["per_device_train_batch_size"] * steps * world // options["num_generations"]
+    return {
+        "pool": pool,
+        "counts": Counts(),
+        "seed": options["seed"],
+        "block": block,
+        "one_domain": cfg.grpo.one_domain_batches,
+    }
+
+
 def build_grpo_trainer(
     cfg: TrainConfig,
     policy: str,
@@ -362,25 +386,8 @@ def build_grpo_trainer(
 
     g = cfg.grpo
     options = trainer_options(g.options)
-    fixed = ActionCounts.parse(g.actions)
-
-    class Counts:  # read by the data stream at the time each row is drawn
-        def __call__(self) -> ActionCounts:
-            return curriculum.counts() if curriculum is not None else fixed
-
-    # prompts per generation batch, over every process
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    steps = options.get("steps_per_generation") or options["gradient_accumulation_steps"]
-    block = options["per_device_train_batch_size"] * steps * world // options["num_generations"]
     dataset = IterableDataset.from_generator(
-        stream,
-        gen_kwargs={
-            "pool": pool,
-            "counts": Counts(),
-            "seed": options["seed"],
-            "block": block,
-            "one_domain": g.one_domain_batches,
-        },
+        stream, gen_kwargs=grpo_stream_options(cfg, pool, curriculum)
     )
     funcs, weights = build_rewards(cfg.rewards, scorer_for)
     args = GRPOConfig(
