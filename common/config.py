@@ -18,13 +18,36 @@ from common.errors import ConfigError
 T = TypeVar("T")
 
 
+@dataclasses.dataclass(frozen=True)
+class Bounds:
+    """Inclusive integer bounds, as `Annotated[int, Bounds(low, high)]` metadata."""
+
+    low: int
+    high: int
+
+
+SEED_MAX = 2**32 - 1  # the seeds numpy, torch and transformers' set_seed all accept
+Seed = typing.Annotated[int, Bounds(0, SEED_MAX)]
+
+
 def check_range(name: str, value: int, low: int, high: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise ConfigError(f"{name} must be an integer in {low}..{high}, got {value!r}")
 
 
+def seed_option(text: str) -> int:
+    """The argparse type of a `--seed` flag: an integer in 0..SEED_MAX, as a config's `Seed`."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be an integer in 0..{SEED_MAX}, got {text!r}")
+    return value
+
+
 def _field_types(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+    return typing.get_type_hints(cls, include_extras=True)
 
 
 def flag(name: str) -> str:
@@ -58,6 +81,12 @@ def coerce(value: Any, hint: Any, where: str) -> Any:
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
     if hint is Any:
+        return value
+    if origin is typing.Annotated:
+        value = coerce(value, args[0], where)
+        for bounds in hint.__metadata__:
+            if isinstance(bounds, Bounds):
+                check_range(where, value, bounds.low, bounds.high)
         return value
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
@@ -208,11 +237,13 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type) -> None:
 
 
 def _optional_inner(hint: Any) -> Any:
-    """`X | None` -> X (other hints unchanged)."""
+    """`X | None` -> X, `Annotated[X, ...]` -> X (other hints unchanged)."""
     if typing.get_origin(hint) in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(hint) if a is not type(None)]
         if len(args) == 1:
-            return args[0]
+            hint = args[0]
+    if typing.get_origin(hint) is typing.Annotated:
+        return typing.get_args(hint)[0]
     return hint
 
 

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from tqdm import tqdm
 
 from common.cli import OneLineParser, exit_on_signals
-from common.config import add_arguments, from_namespace
+from common.config import add_arguments, from_namespace, seed_option
 from common.errors import ConfigError, DataError
 from data_gen.domain import domains, get_domain
 from data_gen.records import FORMATS, infer_format, write_records
@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=f"{name} records")
         p.add_argument("--split", choices=("train", "test"), required=True)
         p.add_argument("--n", type=int, required=True, help="number of records")
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--seed", type=seed_option, default=0)
         p.add_argument("--out", required=True, help="output .jsonl, .parquet or folder")
         p.add_argument(
             "--format",

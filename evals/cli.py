@@ -254,9 +254,11 @@ def lm_eval_tasks(args: argparse.Namespace) -> int:
 
 
 def lm_eval(args: argparse.Namespace) -> int:
-    """lm-eval's own CLI on the tasks just written, its errors in one line."""
-    from evals.lm_harness import run_lm_eval
+    """lm-eval's own CLI on the tasks just written, its errors in one line; its arguments are
+    checked before anything is written."""
+    from evals.lm_harness import check_lm_eval_args, run_lm_eval
 
+    check_lm_eval_args(args.passed)
     return run_lm_eval(args.passed, _write_lm_eval_tasks(args))
 
 

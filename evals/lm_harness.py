@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import dataclass, fields
 from typing import Any
 
+from common.config import Seed, from_dict, unknown_key
 from common.errors import ConfigError
 from data_gen.domain import get_domain, task_messages
 from data_gen.images import decode_png, is_image_field, split_images
@@ -34,31 +36,53 @@ def _loaded(docs: list[dict]) -> dict:
     return {"test": Dataset.from_list(docs)}
 
 
-def metbench_dataset(
-    domain: str,
-    limit: int = 500,
-    seed: int = 0,
-    actions: int = 10,
-    prompt: str = "paper",
-    data: str | None = None,
-    modality: str = MODALITY,
-    **_: Any,  # lm-eval's own metadata (version, config_source)
-) -> dict:
+@dataclass
+class TaskMetadata:
+    """The `--metadata` keys the statetrack tasks read, each checked as the runners check
+    their flags. lm-eval merges its own keys and the model's arguments into the same mapping;
+    those are left alone here, and `python -m evals lm-eval` refuses unknown keys up front."""
+
+    limit: int | None = None  # MetBench: 500; CaT-Bench: every question
+    seed: Seed = 0
+    actions: int = 10
+    prompt: str = "paper"
+    data: str | None = None
+    questions: str | None = None
+    subset: int = 0
+
+
+TASK_OWN = ("domain", "modality")  # set by each task's YAML, not by --metadata
+METBENCH_LIMIT = 500
+
+
+def task_metadata(metadata: dict, task: str) -> TaskMetadata:
+    """The statetrack keys of lm-eval's merged metadata, checked; a bad one is one line."""
+    known = {f.name for f in fields(TaskMetadata)}
+    try:
+        return from_dict(TaskMetadata, {k: v for k, v in metadata.items() if k in known})
+    except ConfigError as exc:
+        text = str(exc).removeprefix("config.")
+        raise ConfigError(f"{task}, from lm_eval's --metadata: {text}") from None
+
+
+def metbench_dataset(domain: str, modality: str = MODALITY, **metadata: Any) -> dict:
     """The held-out selection of one domain, one document per example, in selection order;
     with images, the text holds lm-eval's `<image>` placeholder where each image goes."""
+    task = f"statetrack_{domain}"
+    m = task_metadata(metadata, task)
     try:
         options = MetbenchOptions(
             domains=[domain],
             modalities=[modality],
-            actions=[actions],
-            limit=limit,
-            seed=seed,
-            prompt=prompt,
-            data={domain: data} if data else {},
+            actions=[m.actions],
+            limit=METBENCH_LIMIT if m.limit is None else m.limit,
+            seed=m.seed,
+            prompt=m.prompt,
+            data={domain: m.data} if m.data else {},
         )
         (selection,) = plan(options)
     except ConfigError as exc:
-        raise ConfigError(f"statetrack_{domain}, from lm_eval's --metadata: {exc}") from None
+        raise ConfigError(f"{task}, from lm_eval's --metadata: {exc}") from None
     spec, n = selection.domain, selection.actions
     style = prompt_style(options, spec)
     docs = []
@@ -116,20 +140,21 @@ accuracy, accuracy_ci_lower, accuracy_ci_upper, invalid_pred_count = (
 )
 
 
-def catbench_dataset(
-    questions: str | None = None, limit: int = 0, subset: int = 0, **_: Any
-) -> dict:
+def catbench_dataset(**metadata: Any) -> dict:
     """CaT-Bench setting A questions, as `evals catbench run --setting A` asks them."""
     from data_gen.procedures import catbench_prompt
     from evals.catbench_run import CatbenchOptions, question_id, select
 
-    if not questions:
-        raise ConfigError(
-            'statetrack_catbench needs the question file: --metadata \'{"questions": "PATH"}\''
+    task = f"{TAG}_catbench"
+    m = task_metadata(metadata, task)
+    if not m.questions:
+        raise ConfigError(f'{task} needs the question file: --metadata \'{{"questions": "PATH"}}\'')
+    try:
+        options = CatbenchOptions(
+            questions=m.questions, setting=CATBENCH_SETTING, limit=m.limit or 0, subset=m.subset
         )
-    options = CatbenchOptions(
-        questions=questions, setting=CATBENCH_SETTING, limit=limit, subset=subset
-    )
+    except ConfigError as exc:
+        raise ConfigError(f"{task}, from lm_eval's --metadata: {exc}") from None
     docs = []
     for index, question in select(options):
         example_id, key = question_id(index, question)
@@ -261,8 +286,8 @@ def write_tasks(out: str, questions: str | None = None) -> list[str]:
 
 def run_lm_eval(argv: list[str], folder: object) -> int:
     """`lm_eval ARGV --include_path FOLDER` in this process; a task name that does not exist,
-    or a selection the metadata cannot give, is a ConfigError (one line) instead of a
-    traceback."""
+    a selection the metadata cannot give or any other error of lm-eval's is a ConfigError
+    (one line) instead of a traceback."""
     import sys
 
     from lm_eval.__main__ import cli_evaluate
@@ -270,12 +295,59 @@ def run_lm_eval(argv: list[str], folder: object) -> int:
     saved, sys.argv = sys.argv, ["lm_eval", *argv, "--include_path", str(folder)]
     try:
         cli_evaluate()
+    except ConfigError:
+        raise
     except ValueError as exc:
         if not str(exc).startswith("Tasks not found"):
-            raise
+            raise ConfigError(f"lm_eval: {_first_line(exc)}") from None
         raise ConfigError(
             f"lm_eval: {exc}; the statetrack tasks are {', '.join(task_names())} and the tag {TAG}"
         ) from None
+    except Exception as exc:  # lm-eval's own errors, in one line
+        raise ConfigError(f"lm_eval: {type(exc).__name__}: {_first_line(exc)}") from None
     finally:
         sys.argv = saved
     return 0
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _option(argv: list[str], name: str) -> str | None:
+    """The value of `--name VALUE` or `--name=VALUE` in an lm_eval argument list."""
+    for i, arg in enumerate(argv):
+        if arg == name:
+            return argv[i + 1] if i + 1 < len(argv) else ""
+        if arg.startswith(name + "="):
+            return arg.partition("=")[2]
+    return None
+
+
+def check_lm_eval_args(argv: list[str]) -> None:
+    """What `python -m evals lm-eval` checks before lm-eval starts: tasks are named, and
+    `--metadata` is a JSON object of the keys the tasks read, each of the right type."""
+    tasks = _option(argv, "--tasks")
+    if not tasks:
+        raise ConfigError(
+            f"lm_eval needs --tasks (the statetrack tasks are {', '.join(task_names())} and "
+            f"the tag {TAG})"
+        )
+    text = _option(argv, "--metadata")
+    if text is None:
+        return
+    try:
+        metadata = json.loads(text)
+    except ValueError as exc:
+        raise ConfigError(f"--metadata: not JSON ({exc})") from None
+    if not isinstance(metadata, dict):
+        raise ConfigError(f"--metadata must be a JSON object, got {type(metadata).__name__}")
+    for key in metadata:
+        if key in TASK_OWN:
+            raise ConfigError(f"--metadata: {key!r} is each task's own; choose tasks with --tasks")
+    known = [f.name for f in fields(TaskMetadata)]
+    unknown = sorted(set(metadata) - set(known))
+    if unknown:
+        raise unknown_key("--metadata", unknown[0], known)
+    task_metadata(metadata, "--tasks " + tasks)

@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from tqdm import tqdm
 
-from common.config import flag
+from common.config import Seed, flag
 from common.errors import ConfigError, DataError
 from common.files import write_json
 from data_gen.domain import Domain, domains, get_domain, published_domains, task_messages
@@ -79,7 +79,7 @@ class MetbenchOptions:
         default=False,
         metadata={"help": "the pinned HF hub datasets (online)", "config": False},
     )
-    seed: int = field(default=0, metadata={"help": "seed of the generated test split"})
+    seed: Seed = field(default=0, metadata={"help": "seed of the generated test split"})
     batch_size: int = field(default=16, metadata={"help": "prompts per generate call (hf)"})
     resume: bool = field(
         default=False,

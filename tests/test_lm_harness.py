@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from common.errors import ConfigError
 from data_gen.domain import domains, get_domain
 from data_gen.records import read_records
 from evals import lm_harness
@@ -176,3 +177,54 @@ def test_lm_eval_errors_are_one_line(tiny_model, tmp_path, capsys):
         main(["report", "x", "--bogus"])
     assert stop.value.code == 2
     assert "unrecognized arguments: --bogus" in capsys.readouterr().err
+
+
+BAD_METADATA = {
+    '{"limit": "2"}': "limit must be an integer, got '2'",
+    '{"limit": 2.7}': "limit must be an integer, got 2.7",
+    '{"actions": 2.5}': "actions must be an integer, got 2.5",
+    '{"seed": "x"}': "seed must be an integer, got 'x'",
+    '{"seed": null}': "seed must be an integer, got None",
+    '{"seed": 1.5}': "seed must be an integer, got 1.5",
+    '{"seed": true}': "seed must be an integer, got True",
+    '{"seed": -1}': "seed must be an integer in 0..4294967295, got -1",
+    '{"seed": 4294967296}': "seed must be an integer in 0..4294967295, got 4294967296",
+    '{"domain": "chess"}': "'domain' is each task's own; choose tasks with --tasks",
+    '{"limt": 2}': "unknown key 'limt' (did you mean 'limit'?)",
+    '{"limit": 2': "--metadata: not JSON",
+    "[1, 2]": "--metadata must be a JSON object, got list",
+}
+
+
+@pytest.mark.parametrize("metadata", sorted(BAD_METADATA))
+def test_bad_metadata_is_one_line_before_lm_eval_starts(metadata, tmp_path, capsys, monkeypatch):
+    import lm_eval.__main__
+
+    monkeypatch.setattr(lm_eval.__main__, "cli_evaluate", lambda: pytest.fail("lm_eval ran"))
+    argv = ["lm-eval", "--out", str(tmp_path / "t"), "--model", "hf", "--tasks", "statetrack_shell"]
+    assert main([*argv, "--metadata", metadata]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and BAD_METADATA[metadata] in err, err
+
+
+# the cases that reach a task function when lm_eval is called directly (it parses --metadata
+# itself, and its mapping holds the model's arguments too, so unknown keys are its own)
+DIRECT = [k for k in sorted(BAD_METADATA) if k.startswith('{"') and k.endswith("}")]
+DIRECT = [k for k in DIRECT if not ("domain" in k or "limt" in k)]
+
+
+@pytest.mark.parametrize("metadata", DIRECT)
+def test_the_task_functions_check_their_metadata_as_the_wrapper_does(metadata):
+    from evals.lm_harness import metbench_dataset
+
+    with pytest.raises(ConfigError) as info:
+        metbench_dataset("shell", **json.loads(metadata), pretrained="some/model", version=1)
+    message = str(info.value)
+    assert message.startswith("statetrack_shell, from lm_eval's --metadata: ")
+    assert BAD_METADATA[metadata] in message
+
+
+def test_lm_eval_without_tasks_is_one_line(tmp_path, capsys):
+    assert main(["lm-eval", "--out", str(tmp_path / "t"), "--model", "hf"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: lm_eval needs --tasks")

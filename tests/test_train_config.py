@@ -11,6 +11,8 @@ from rewards.functions import RewardSpec
 from train.config import TrainConfig, load_config
 from train.main import main
 
+SMOKE = Path(__file__).resolve().parent.parent / "configs" / "smoke.yaml"
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -61,6 +63,12 @@ BAD = [
         "warm_start: {train_sampling_strategy: random}\n",
         "from_step needs the warm-start rows in order",
     ),
+    ("data: {seed: -1}\n", "data.seed must be an integer in 0..4294967295, got -1"),
+    ("data: {seed: '3'}\n", "data.seed must be an integer, got '3'"),
+    ("grpo: {seed: 4294967296}\n", "grpo.seed must be an integer in 0..4294967295"),
+    ("grpo: {seed: true}\n", "grpo.seed must be an integer, got True"),
+    ("model: {embedded: {seed: 1.5}}\n", "seed must be an integer, got 1.5"),
+    ("eval: {seed: -2}\n", "eval.seed must be an integer in 0..4294967295"),
     ("grpo: [1, 2\n", "not valid YAML"),
     ("- just\n- a list\n", "must be a mapping"),
 ]
@@ -74,6 +82,17 @@ def test_bad_configs_fail_with_one_line(tmp_path, capsys, text, message):
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("seed", ["-1", "4294967296", "x", "1.5"])
+def test_a_bad_seed_flag_is_refused_before_anything_is_built(seed, tmp_path, capsys):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as stop:
+        main(["--config", str(SMOKE), "--seed", seed, "--output-dir", str(out)])
+    assert stop.value.code == 2 and not out.exists()
+    err = capsys.readouterr().err
+    assert f"--seed: must be an integer in 0..4294967295, got '{seed}'" in err
+    assert len(err.strip().splitlines()) == 1, err
 
 
 def test_missing_config_file(tmp_path, capsys):

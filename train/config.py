@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 import yaml
 
-from common.config import check_range, closest, coerce, from_dict
+from common.config import Seed, check_range, closest, coerce, from_dict
 from common.errors import ConfigError
 from data_gen.domain import default_domains, domains, get_domain
 from data_gen.prompts import MODALITIES
@@ -71,7 +71,7 @@ class DataSection:
     # how training tasks show their actions: text, image, or both (each task draws one)
     modalities: list[str] = field(default_factory=lambda: ["text"])
     records: int = 20000  # training records per domain (each gives tasks of any length)
-    seed: int = 0
+    seed: Seed = 0
 
     def validate(self) -> None:
         if not self.tasks:
@@ -165,6 +165,10 @@ def _fields_of(target: str) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
+# TRL options the project checks more strictly than TRL's own type hints
+PROJECT_TYPES: dict[str, Any] = {"seed": Seed}
+
+
 def pass_through(target: str) -> Any:
     """A section field that takes the keys the section does not declare as fields of the
     dataclass `target` (a dotted path, imported when a key is checked)."""
@@ -180,7 +184,7 @@ def pass_through(target: str) -> Any:
                 else closest(key, [*declared, *hints]) or f" (not a field of {target})"
             )
             raise ConfigError(f"{where.rpartition('.')[0]}: unknown key {key!r}{hint}")
-        checked = coerce(value, hints[key], where)
+        checked = coerce(value, PROJECT_TYPES.get(key, hints[key]), where)
         # TRL reads some float fields (save_steps, warmup_steps) as "integer steps or a ratio"
         return value if isinstance(value, int) and checked == value else checked
 

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from common.config import check_range
+from common.config import Seed, check_range
 
 
 @dataclass
@@ -19,7 +19,7 @@ class TinyModelConfig:
     intermediate_size: int = field(default=384, metadata={"help": "MLP width"})
     vocab_size: int = field(default=1024, metadata={"help": "BPE vocabulary size (at most)"})
     max_positions: int = field(default=4096, metadata={"help": "context length"})
-    seed: int = field(default=0, metadata={"help": "initialisation seed"})
+    seed: Seed = field(default=0, metadata={"help": "initialisation seed"})
     # A vision-language model instead: a SigLIP-style encoder, trained from scratch like the
     # decoder, feeding the decoder through a LLaVA projector.
     vision: bool = field(default=False, metadata={"help": "build the tiny VLM (LLaVA-style)"})

@@ -21,7 +21,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from common.cli import OneLineParser
-from common.config import check_range
+from common.config import check_range, seed_option
 from common.errors import ConfigError, DataError
 from train.config import TrainConfig, load_config
 
@@ -62,7 +62,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--n", type=int, required=True, help="number of rows")
     parser.add_argument("--out", required=True, help="output folder (holds train.jsonl)")
     parser.add_argument(
-        "--seed", type=int, default=None, help="overrides the training seeds, as python -m train's"
+        "--seed",
+        type=seed_option,
+        default=None,
+        help="overrides the training seeds, as python -m train's",
     )
     parser.add_argument(
         "--chat", action="store_true", help="prompts and completions as chat messages"

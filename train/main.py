@@ -18,7 +18,7 @@ from pathlib import Path
 
 from common.checkpoints import checkpoint_step, checkpoints
 from common.cli import OneLineParser
-from common.config import config_changes
+from common.config import Seed, coerce, config_changes, seed_option
 from common.errors import ConfigError, DataError
 from common.files import COMPLETE, atomic_path
 from evals.catbench_run import CatbenchOptions
@@ -253,6 +253,7 @@ def override(
             raise ConfigError("--max-steps must be positive")
         cfg.grpo.steps = max_steps
     if seed is not None:  # every training seed; the held-out examples (eval.seed) stay
+        coerce(seed, Seed, "--seed")
         cfg.data.seed = cfg.model.embedded.seed = seed
         cfg.grpo.trl["seed"] = seed
     if modalities is not None:
@@ -277,7 +278,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--max-steps", type=int, default=None, help="overrides grpo.steps")
     parser.add_argument(
         "--seed",
-        type=int,
+        type=seed_option,
         default=None,
         help="overrides the training seeds (data.seed, grpo.seed, model.embedded.seed); the "
         "held-out examples (eval.seed) stay the same",

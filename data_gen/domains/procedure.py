@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from common.config import check_range
+from common.config import check_range, seed_option
 from common.errors import ConfigError
 from data_gen.crafting.episodes import GOAL_CHOICES, EpisodeConfig, sim_episode
 from data_gen.crafting.plans import crafting_dag
@@ -151,13 +151,13 @@ class ProcedureDomain(Domain):
         p.add_argument("--erfgc", required=True, help="folder of .list/.flow files")
         p.add_argument("--out", required=True)
         p.add_argument("--balance", action="store_true", help="sample dependent pairs to match")
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--seed", type=seed_option, default=0)
         p.add_argument("--check", help="CaT-Bench questions to compare labels with (erfgc_recipe)")
         p.set_defaults(handler=_procedures)
 
         p = sub.add_parser("crafting-deps", help="CaT-Bench questions from crafting plans")
         p.add_argument("--n", type=int, required=True, help="number of plans")
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--seed", type=seed_option, default=0)
         p.add_argument("--goal", choices=GOAL_CHOICES, default=None, help="default: one per plan")
         p.add_argument("--out", required=True)
         p.set_defaults(handler=_crafting)

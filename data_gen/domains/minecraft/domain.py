@@ -14,7 +14,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from common.config import add_arguments, check_range, from_namespace
+from common.config import add_arguments, check_range, from_namespace, seed_option
 from common.errors import ConfigError, DataError
 from common.files import atomic_path
 from data_gen.crafting import episodes, mclog
@@ -239,7 +239,7 @@ class MinecraftDomain(Domain):
     def add_commands(self, sub: Any) -> None:
         p = sub.add_parser("minecraft-logs", help="simulated episodes as logs")
         p.add_argument("--n", type=int, required=True, help="number of episodes")
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--seed", type=seed_option, default=0)
         add_arguments(p, MinecraftConfig)
         p.add_argument("--split", choices=("train", "test"), default="train")
         p.add_argument("--out", required=True, help="output folder")
@@ -251,7 +251,7 @@ class MinecraftDomain(Domain):
             "--logs", required=True, help="a folder of mclog/VPT jsonl or MineRL streams"
         )
         p.add_argument("--source", choices=("mclog", "minerl", "vpt"), default="mclog")
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--seed", type=seed_option, default=0)
         p.add_argument("--skip-bad", action="store_true", help="skip and count corrupt episodes")
         p.add_argument("--out", required=True)
         p.set_defaults(handler=_questions)
