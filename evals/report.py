@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from common.files import read_json_object
+from common.files import atomic_path, own_folder, read_json_object
 from data_gen.domain import Domain
 from evals import training_report as tr
 from evals.plots import error_bars, save_accuracy_plot
@@ -302,8 +302,7 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
 
     matplotlib.use("Agg")
     runs = collect(dirs)
-    out_dir = Path(out or dirs[0])
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = own_folder(out or dirs[0])  # a run folder, or a new one: never the user's
     lines = ["# Evaluation report", "", "Runs: " + ", ".join(f"`{label}`" for label, _ in runs), ""]
     keys = metbench_keys(runs)
     training = len(dirs) == 1 and (Path(dirs[0]) / "evals").is_dir()
@@ -316,5 +315,6 @@ def write_report(dirs: list[str], out: str | None = None) -> Path:
         lines += _catbench_lines(runs, cat, out_dir)
     lines += transfer_lines(dirs, out_dir)
     path = out_dir / "report.md"
-    path.write_text("\n".join(lines))
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines))
     return path

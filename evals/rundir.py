@@ -11,11 +11,12 @@ import fcntl
 import hashlib
 import json
 import os
+import shutil
 from pathlib import Path
 
 from common.config import config_changes
 from common.errors import ConfigError, DataError
-from common.files import atomic_path, write_json
+from common.files import OUTPUT_MARKER, atomic_path, check_owned, read_json_object, write_json
 
 PACKAGES = ("common", "data_gen", "rewards", "evals")
 # A training run folder holds evals/<name>/ (base, warm-start, checkpoint-N, final) and, once
@@ -28,12 +29,18 @@ INPUTS = "input_sha256"  # config key: path -> content hash of each local input
 
 
 def compute_points(folder: str | Path) -> list[dict]:
-    """The compute points of a run folder; empty when it has none or the file is unreadable."""
-    try:
-        points = json.loads((Path(folder) / COMPUTE_FILE).read_text()).get("points", [])
-    except (OSError, ValueError, AttributeError):
-        return []
-    return points if isinstance(points, list) else []
+    """The compute points of a run folder (empty when it has none); a file that is not JSON
+    or does not hold a list of points is one line naming it."""
+    path = Path(folder) / COMPUTE_FILE
+    points = read_json_object(path, default={}).get("points", [])
+    good = isinstance(points, list) and all(
+        isinstance(p, dict)
+        and all(isinstance(p.get(k), int | float) and p[k] >= 0 for k in ("cpu_s", "wall_s"))
+        for p in points
+    )
+    if not good:
+        raise DataError(f"{path}: points must be a list of {{stage, eval, cpu_s, wall_s}}")
+    return points
 
 
 def code_sha256() -> str:
@@ -56,6 +63,7 @@ class RunDir:
         self._config: dict | None = None  # set by check_config, written by start
 
     def __enter__(self) -> RunDir:
+        check_owned(self.path, [self.lock.name])  # never the user's (or another tool's)
         self._created = not self.path.exists()
         try:
             self.path.mkdir(parents=True, exist_ok=True)
@@ -73,6 +81,7 @@ class RunDir:
             raise ConfigError(f"{self.path} is in use by process {owner}") from None
         self._fd = fd
         try:
+            (self.path / OUTPUT_MARKER).touch()  # new or empty: from here on, this tool's
             self.lock.write_text(str(os.getpid()))
         except OSError as exc:
             self.__exit__()
@@ -83,8 +92,8 @@ class RunDir:
         if self._fd is None:
             return
         self.lock.unlink(missing_ok=True)
-        if self._created and not any(self.path.iterdir()):
-            self.path.rmdir()  # a run that never started leaves no folder
+        if self._created and all(p.name == OUTPUT_MARKER for p in self.path.iterdir()):
+            shutil.rmtree(self.path, ignore_errors=True)  # a run that never started: no folder
         fcntl.flock(self._fd, fcntl.LOCK_UN)
         os.close(self._fd)
         self._fd = None
@@ -95,7 +104,7 @@ class RunDir:
         path = self.path / "config.json"
         config = json.loads(json.dumps(config))
         if path.exists():
-            stored = json.loads(path.read_text())
+            stored = read_json_object(path)
             if not resume:
                 raise ConfigError(f"{self.path} already holds a run; use a new folder or --resume")
             changed = config_changes(stored, config, ["code_sha256"])
@@ -131,11 +140,14 @@ class RunDir:
         rows = []
         for number, line in enumerate(lines, start=1):
             try:
-                rows.append(json.loads(line))
+                row = json.loads(line)
             except (json.JSONDecodeError, UnicodeDecodeError):
                 if repair and number == len(lines) and not line.endswith(b"\n"):
                     break  # a write cut short by a kill
                 raise DataError(f"{path}:{number}: not valid JSON") from None
+            if not isinstance(row, dict):
+                raise DataError(f"{path}:{number}: not a JSON object")
+            rows.append(row)
         return rows
 
     def compact(self, name: str) -> dict[str, dict]:
@@ -160,6 +172,6 @@ class RunDir:
 
     def update_summary(self, key: str, summary: dict) -> None:
         path = self.path / "summary.json"
-        summaries = json.loads(path.read_text()) if path.exists() else {}
+        summaries = read_json_object(path, default={})
         summaries[key] = summary
         write_json(path, summaries)

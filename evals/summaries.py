@@ -68,6 +68,15 @@ def load_summary(path: Path) -> dict:
                 isinstance(value, bool) or not isinstance(value, int | float)
             ):
                 raise DataError(f"{path}: {key}.{field} is not a number ({value!r})")
+            if value is not None and not 0 <= value <= 1:
+                raise DataError(f"{path}: {key}.{field} {value!r} is not in [0, 1]")
+        acc, low, high = (
+            task.get(f) for f in ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper")
+        )
+        if None not in (acc, low, high) and not low <= acc <= high:
+            raise DataError(
+                f"{path}: {key}: the interval [{low}, {high}] does not contain the accuracy {acc}"
+            )
     return data
 
 

@@ -7,11 +7,11 @@ checkpoint."""
 from __future__ import annotations
 
 import itertools
-import json
 import re
 from pathlib import Path
 
 from common.checkpoints import checkpoints
+from common.errors import DataError
 from common.files import read_json_object
 from evals.paired import (
     cell,
@@ -21,7 +21,7 @@ from evals.paired import (
     example_scores,
     rows_file,
 )
-from evals.rundir import CONTROL_DIR, compute_points
+from evals.rundir import CONTROL_DIR, RunDir, compute_points
 from evals.summaries import KEY, bounds, collect, fmt_ci, markdown_table
 
 _STEP = re.compile(r"checkpoint-(\d+)")
@@ -102,10 +102,10 @@ def _log_history(folder: Path) -> list[dict]:
     ckpts = [p / "trainer_state.json" for p in checkpoints(folder)]
     for path in [*candidates, *reversed(ckpts)]:
         if path.exists():
-            try:
-                return json.loads(path.read_text()).get("log_history", [])
-            except ValueError:
-                continue
+            history = read_json_object(path).get("log_history", [])
+            if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
+                raise DataError(f"{path}: log_history must be a list of objects")
+            return history
     return []
 
 
@@ -243,7 +243,7 @@ def _compute_lines(out: Path) -> list[str]:
         )
     budget = out / CONTROL_DIR / "budget.json"
     if budget.exists():
-        b = json.loads(budget.read_text())
+        b = read_budget(budget)
         lines.append(
             f"The control ({b.get('matched', 'sequences')}-matched) trained on "
             f"{b['traces']:,} oracle traces ({b['trace_tokens']:,} tokens), "
@@ -251,6 +251,19 @@ def _compute_lines(out: Path) -> list[str]:
             f"sampled batch {b['passes']} times."
         )
     return [" ".join(lines)] if lines else []
+
+
+BUDGET_COUNTS = ("traces", "trace_tokens", "passes")  # what the control's budget.json counts
+
+
+def read_budget(path: Path) -> dict:
+    """The control's budget.json, its counts checked (non-negative integers)."""
+    budget = read_json_object(path)
+    for key in BUDGET_COUNTS:
+        value = budget.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise DataError(f"{path}: {key} must be a non-negative integer, got {value!r}")
+    return budget
 
 
 def sample_lines(out: Path, keys: list[str], per_key: int = 1, chars: int = 600) -> list[str]:
@@ -265,7 +278,7 @@ def sample_lines(out: Path, keys: list[str], per_key: int = 1, chars: int = 600)
             path = out / "evals" / name / rows_file(key)
             if not path.exists():
                 continue
-            rows = [json.loads(line) for line in path.read_text().splitlines()[:per_key] if line]
+            rows = RunDir(path.parent).read_rows(path.name)[:per_key]
             for row in rows:
                 text = str(row.get("response", ""))
                 text = text if len(text) <= chars else text[:chars] + " ..."

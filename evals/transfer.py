@@ -8,11 +8,11 @@ the same modality) sits beside the transfer cells (judged on the other).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from common.files import read_json_object
 from evals.plots import error_bars, save_accuracy_plot
-from evals.summaries import KEY, fmt_ci
+from evals.summaries import KEY, fmt_ci, load_summary
 from rewards.perception import TASK
 
 STAGES = ("warm-start", "final")
@@ -24,7 +24,7 @@ def _summary(run: Path, stage: str, actions: list[int]) -> dict | None:
     if not path.exists():
         return None
     out = {}
-    for key, value in json.loads(path.read_text()).items():
+    for key, value in load_summary(path).items():
         match = KEY.match(key)
         main = match is not None and (match["n"] is None or int(match["n"]) in actions)
         if main and not key.startswith("catbench/"):
@@ -34,7 +34,7 @@ def _summary(run: Path, stage: str, actions: list[int]) -> dict | None:
 
 def _config(run: Path) -> dict | None:
     path = run / "config.json"
-    config = json.loads(path.read_text()) if path.exists() else {}
+    config = read_json_object(path, default={})
     return config if "data" in config else None
 
 

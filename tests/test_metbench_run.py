@@ -10,6 +10,7 @@ import time
 import pytest
 from conftest import run_main
 
+from common.files import OUTPUT_MARKER
 from data_gen.domain import get_domain
 from data_gen.records import read_records
 from evals.cli import main
@@ -53,6 +54,7 @@ def test_run_writes_official_files_and_summary_equals_rescoring(tiny_model, tmp_
     evals(*_run_args(tiny_model, out))
     names = sorted(p.name for p in out.iterdir())
     assert names == [
+        OUTPUT_MARKER,
         "chess-selection.json",
         "chess-text.jsonl",
         "config.json",

@@ -3,6 +3,7 @@ from __future__ import annotations
 import pytest
 
 from common.errors import DataError
+from common.files import FILES_WRITTEN
 from data_gen.domains.chess.domain import DOMAIN as CHESS
 from data_gen.domains.chess.domain import ChessConfig
 from data_gen.domains.shell import DOMAIN as SHELL
@@ -75,4 +76,9 @@ def test_write_replaces_existing_output_atomically(tmp_path):
     write_records(shell_records(ShellConfig(), "train", 0, 3), path)
     write_records(shell_records(ShellConfig(), "train", 0, 5), path)
     assert len(list(read_records(path))) == 5
-    assert [p.name for p in tmp_path.iterdir()] == ["out.jsonl"]
+    # no temporary file left; the output noted as this tool's, so the second write could replace it
+    assert sorted(p.name for p in tmp_path.iterdir()) == [FILES_WRITTEN, "out.jsonl"]
+    (tmp_path / FILES_WRITTEN).unlink()  # now it reads as a file of the user's
+    with pytest.raises(DataError, match="not written by this tool"):
+        write_records(shell_records(ShellConfig(), "train", 0, 3), path)
+    assert len(list(read_records(path))) == 5

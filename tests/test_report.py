@@ -5,6 +5,7 @@ import json
 import pytest
 from PIL import Image
 
+from common.files import OUTPUT_MARKER
 from evals.report import collect, write_report
 
 
@@ -36,9 +37,12 @@ def test_training_run_folder_reports_checkpoints_in_order(tmp_path):
     ]:
         d = run / "evals" / name
         d.mkdir(parents=True)
-        summaries = {f"shell/text@{n}": _summary(acc / n * 2, 0.1, 0.99) for n in (2, 4, 8)}
+        summaries = {  # intervals that hold their accuracies, as the runners write them
+            f"shell/text@{n}": _summary(acc / n * 2, min(0.1, acc / n * 2), 0.99) for n in (2, 4, 8)
+        }
         summaries["catbench/A"] = _cat(acc / 2)
         (d / "summary.json").write_text(json.dumps(summaries))
+    (run / OUTPUT_MARKER).touch()  # a run folder this tool wrote
     assert [label for label, _ in collect([run])] == [
         "base",
         "warm-start",
@@ -82,6 +86,7 @@ def test_curves_include_the_control(tmp_path):
         (run / name).mkdir(parents=True)
         entry = _summary(acc, acc - 0.05, acc + 0.05)
         (run / name / "summary.json").write_text(json.dumps({"shell/text": entry}))
+    (run / OUTPUT_MARKER).touch()
     assert [s for s, _ in curve(run)] == [0, 10, 20]
     assert [s for s, _ in curve(run / "sft-control")] == [10, 20]
     (row,) = [line for line in verdict_lines(run, ["shell/text"]) if line.startswith("| shell")]
@@ -108,7 +113,9 @@ def test_the_transfer_matrix_has_a_row_per_run_and_stage(tmp_path):
         (run / "config.json").write_text(json.dumps(config))
         for stage, drop in (("warm-start", 0.1), ("final", 0.0)):
             summaries = {
-                f"shell/{m}@{n}": dict(_summary(a - drop, 0.0, 1.0), baseline={"accuracy": 0.31})
+                f"shell/{m}@{n}": dict(
+                    _summary(max(a - drop, 0.0), 0.0, 1.0), baseline={"accuracy": 0.31}
+                )
                 for m, a in accuracy.items()
                 for n in (5, 10)  # a sweep: only the main count (10) is a cell
             }
@@ -164,6 +171,7 @@ def test_a_truncated_run_config_is_a_one_line_error(tmp_path, capsys):
         json.dumps({"shell/text@2": _summary(0.5, 0.4, 0.6)})
     )
     (tmp_path / "config.json").write_text('{"eval": {"actions": [')
+    (tmp_path / OUTPUT_MARKER).touch()
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "config.json: not valid JSON" in err and len(err.strip().splitlines()) == 1, err
@@ -177,6 +185,7 @@ def test_report_markdown_prints_the_tables_without_the_plots(tmp_path):
     d = tmp_path / "a"
     d.mkdir()
     (d / "summary.json").write_text(json.dumps({"shell/text@10": _summary(0.5, 0.4, 0.6)}))
+    (d / OUTPUT_MARKER).touch()
     proc = run_main(main, "report", str(d), "--markdown")
     assert proc.returncode == 0
     written = (d / "report.md").read_text()

@@ -15,7 +15,7 @@ import torch
 import yaml
 from conftest import catbench_file, run_main
 
-from common.files import COMPLETE
+from common.files import COMPLETE, OUTPUT_MARKER
 from evals.metbench_run import held_out_fingerprints
 from train import stages
 from train.config import load_config
@@ -281,6 +281,7 @@ def test_a_killed_run_resumes_and_reproduces_the_uninterrupted_one(tmp_path, smo
 def test_resume_refuses_a_changed_config(tmp_path):
     out = tmp_path / "r"
     (out).mkdir()
+    (out / OUTPUT_MARKER).touch()
     (out / "config.json").write_text(json.dumps({"output_dir": "elsewhere"}))
     assert "changed config" in _refused(out, "--resume")
 

@@ -3,11 +3,12 @@ demote below `lower_below`; its state is saved with every checkpoint."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from transformers import TrainerCallback
 
+from common.errors import DataError
+from common.files import read_json_object, write_json
 from data_gen.tasks import ActionCounts
 from train.config import CurriculumSection
 
@@ -49,13 +50,18 @@ class Curriculum:
         self.events = list(state.get("events", []))
 
     def save(self, folder: str | Path) -> None:
-        Path(folder, STATE_FILE).write_text(json.dumps(self.state_dict(), indent=2))
+        write_json(Path(folder, STATE_FILE), self.state_dict())
 
     def load(self, folder: str | Path) -> bool:
         path = Path(folder, STATE_FILE)
         if not path.exists():
             return False
-        self.load_state_dict(json.loads(path.read_text()))
+        try:
+            self.load_state_dict(read_json_object(path))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DataError(
+                f"{path}: not a curriculum state ({type(exc).__name__}: {exc})"
+            ) from None
         return True
 
 

@@ -23,6 +23,7 @@ from tqdm import tqdm
 from common.cli import OneLineParser
 from common.config import check_range, seed_option
 from common.errors import ConfigError, DataError
+from common.files import own_folder
 from train.config import TrainConfig, load_config
 
 FILE = "train.jsonl"  # `load_dataset(DIR)` reads it as the split "train"
@@ -43,7 +44,7 @@ def export(cfg: TrainConfig, n: int, out: str | Path, chat: bool = False) -> Pat
     curriculum = Curriculum(cfg.curriculum) if cfg.curriculum.enabled else None
     options = grpo_stream_options(cfg, pool, curriculum)
     tasks = itertools.islice(stream(**options, tasks=True), n)
-    path = Path(out) / FILE
+    path = own_folder(out) / FILE  # never a folder (or a train.jsonl) of the user's
 
     def rows():
         for task in tqdm(tasks, total=n, desc="export", unit="row", disable=None):

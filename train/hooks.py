@@ -4,7 +4,6 @@ held-out test examples, written to `DIR/evals/<name>/` and logged into the train
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,7 +16,7 @@ from evals import catbench_run, metbench_run
 from evals.backends.hf import HFBackend
 from evals.report import write_report
 from evals.rundir import CONTROL_DIR, RunDir
-from evals.summaries import key_domain
+from evals.summaries import key_domain, load_summary
 from train.compute import CLOCK, ledger
 from train.config import TrainConfig
 
@@ -73,7 +72,7 @@ def _evaluate(
         if catbench is not None:
             catbench_run.run(catbench, lambda: make_backend(e.catbench_max_tokens), rundir)
     (folder / COMPLETE).touch()  # every task scored: a killed eval lacks it and is resumed
-    return json.loads((folder / "summary.json").read_text())
+    return load_summary(folder / "summary.json")
 
 
 def flat_metrics(summary: dict) -> dict[str, float]:

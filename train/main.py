@@ -8,7 +8,6 @@ killed run from its last checkpoint (optimizer, curriculum and finished evals in
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import shutil
 import sys
@@ -20,9 +19,17 @@ from common.checkpoints import checkpoint_step, checkpoints
 from common.cli import OneLineParser
 from common.config import Seed, coerce, config_changes, seed_option
 from common.errors import ConfigError, DataError
-from common.files import COMPLETE, atomic_path
+from common.files import (
+    COMPLETE,
+    atomic_path,
+    check_owned,
+    own_folder,
+    read_json_object,
+    write_json,
+)
 from evals.catbench_run import CatbenchOptions
 from evals.rundir import CONTROL_DIR
+from evals.summaries import load_summary
 from train.config import EMBEDDED, TrainConfig, load_config
 
 
@@ -31,10 +38,11 @@ def _eval_done(out: Path, name: str) -> bool:
     path = out / "evals" / name / "summary.json"
     if not path.exists() or not (path.parent / COMPLETE).exists():
         return False
-    return all(s.get("status") == "complete" for s in json.loads(path.read_text()).values())
+    return all(s.get("status") == "complete" for s in load_summary(path).values())
 
 
 def check_run_dir(out: Path, cfg: TrainConfig, resume: bool, control: str | None = None) -> None:
+    check_owned(out)  # a folder of the user's is never written into
     stored = out / "config.json"
     if control is not None and (out / CONTROL_DIR / "config.json").exists() and not resume:
         raise ConfigError(f"{out} already holds the {control} control; use --resume")
@@ -43,7 +51,7 @@ def check_run_dir(out: Path, cfg: TrainConfig, resume: bool, control: str | None
             raise ConfigError(f"{out} already holds a run; use --resume or another --output-dir")
         # where the folder is is not part of the run: a copied or moved run folder resumes
         may_change = ["grpo.steps", "output_dir"]
-        changed = config_changes(json.loads(stored.read_text()), asdict(cfg), may_change)
+        changed = config_changes(read_json_object(stored), asdict(cfg), may_change)
         if changed:
             raise ConfigError(
                 f"--resume with a changed config ({', '.join(changed)}); only "
@@ -188,13 +196,13 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
 
     build_rewards(cfg.rewards, scorer_for)  # unknown names and all-zero weights fail here
     catbench = catbench_source(cfg, state.is_main_process)
+    if state.is_main_process:
+        own_folder(out)
     base = prepare_base_model(cfg, out, state.is_main_process)
     state.wait_for_everyone()
     check_lora_targets(cfg, base)
-    if state.is_main_process:
-        out.mkdir(parents=True, exist_ok=True)
-        if not (out / "config.json").exists():
-            (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    if state.is_main_process and not (out / "config.json").exists():
+        write_json(out / "config.json", asdict(cfg))
     cfg.eval.catbench = catbench  # the run's config keeps the source as written (`auto`)
     device = "cuda" if torch.cuda.is_available() else "cpu"
     pool = stages.task_pool(cfg, stages.has_chat_template(base))
@@ -218,8 +226,8 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
 
     if control:
         if state.is_main_process:
-            folder.mkdir(exist_ok=True)
-            (folder / "config.json").write_text(json.dumps({"control": control}))
+            own_folder(folder)
+            write_json(folder / "config.json", {"control": control})
         ledger(folder)  # the control's seconds, from the run's warm-start point
         last_step = stages.sft_control(cfg, policy, pool, out, resume, device)
     else:

@@ -12,13 +12,12 @@ import torch
 from transformers import TrainerCallback
 
 from common.checkpoints import checkpoint_step, checkpoints
-from common.errors import DataError
-from common.files import COMPLETE, atomic_path, read_json_object
+from common.files import COMPLETE, atomic_path, read_json_object, write_json
 from data_gen.domain import get_domain, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.models import processing_class
 from evals.rundir import CONTROL_DIR
-from evals.training_report import sampled_completions
+from evals.training_report import read_budget, sampled_completions
 from rewards.functions import build_rewards, completion_text, rows_from_columns, trace_score
 from train.compute import CLOCK, ledger
 from train.config import TrainConfig
@@ -239,7 +238,7 @@ def grpo_sampled_tokens(cfg: TrainConfig, out: Path) -> int | None:
         return None
     g = cfg.grpo.options
     batch = g["per_device_train_batch_size"] * g["gradient_accumulation_steps"]
-    sampled = sampled_completions(json.loads(path.read_text()).get("log_history", []), batch)
+    sampled = sampled_completions(read_json_object(path).get("log_history", []), batch)
     return sampled[1] if sampled else None
 
 
@@ -295,11 +294,7 @@ def sft_control(
     g = cfg.grpo.options
     tokenizer = processing_class(policy)
     saved = folder / "budget.json"
-    stored = read_json_object(saved) if resume and saved.exists() else None
-    if stored is not None and not isinstance(stored.get("traces"), int):
-        raise DataError(
-            f"{saved}: not a control budget (no trace count); delete {folder} to retrain"
-        )
+    stored = read_budget(saved) if resume and saved.exists() else None
     rows, budget = control_rows(cfg, pool, getattr(tokenizer, "tokenizer", tokenizer), out, stored)
     keep = ("learning_rate", "lr_scheduler_type", "warmup_steps", "warmup_ratio", "seed")
     keep += ("weight_decay", "max_grad_norm", "adam_beta1", "adam_beta2", "optim", "bf16")
@@ -321,7 +316,7 @@ def sft_control(
     if trainer_is_main():
         folder.mkdir(parents=True, exist_ok=True)
         if stored is None:  # written once, when the control is first trained
-            saved.write_text(json.dumps(budget))
+            write_json(saved, budget)
         print(f"SFT control: {json.dumps(budget)}", flush=True)
     last = checkpoints(folder) if resume else []
     if last and checkpoint_step(last[-1]) >= cfg.grpo.steps:
