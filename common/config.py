@@ -10,7 +10,7 @@ import math
 import re
 import types
 import typing
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
 from common.errors import ConfigError
@@ -119,6 +119,8 @@ def coerce(value: Any, hint: Any, where: str) -> Any:
         val_hint = args[1] if len(args) == 2 else Any
         return {str(k): coerce(v, val_hint, f"{where}.{k}") for k, v in value.items()}
     if dataclasses.is_dataclass(hint):
+        if isinstance(value, hint):
+            return value  # built (and checked) already
         try:
             return from_dict(hint, value, where)
         except ConfigError as exc:
@@ -147,6 +149,18 @@ def coerce(value: Any, hint: Any, where: str) -> Any:
             return value
         raise ConfigError(f"{where} must be a string, got {value!r}")
     return value
+
+
+def check_types(obj: Any, name: Callable[[str], str] = str) -> None:
+    """Check every field of a dataclass instance against its type hint, as `from_dict`
+    checks a config's values, so a public constructor called from Python gets the same
+    one-line errors as a flag or a YAML key (each field named by `name(field)`)."""
+    hints = _field_types(type(obj))
+    for f in dataclasses.fields(obj):
+        if f.init:
+            object.__setattr__(
+                obj, f.name, coerce(getattr(obj, f.name), hints[f.name], name(f.name))
+            )
 
 
 def closest(name: str, candidates: Iterable[str]) -> str:

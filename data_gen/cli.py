@@ -10,10 +10,10 @@ from collections.abc import Sequence
 from tqdm import tqdm
 
 from common.cli import OneLineParser, exit_on_signals
-from common.config import add_arguments, from_namespace, seed_option
+from common.config import add_arguments, check_range, from_namespace, seed_option
 from common.errors import ConfigError, DataError
 from data_gen.domain import domains, get_domain
-from data_gen.records import FORMATS, infer_format, write_records
+from data_gen.records import FORMATS, MAX_ROWS, infer_format, write_records
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,8 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _records(args: argparse.Namespace) -> str:
     """Records of one split of a MET-Bench domain (chess, shell, minecraft)."""
     domain = get_domain(args.domain)
-    if args.n < 1:
-        raise ConfigError(f"--n must be at least 1, got {args.n}")
+    check_range("--n", args.n, 1, MAX_ROWS)
     config = from_namespace(domain.config_cls, args)
     infer_format(args.out, args.format)
     records = domain.generate(config, args.split, args.seed, args.n)

@@ -23,6 +23,8 @@ from data_gen.images import DATA_URL, as_png, is_image_field
 
 FORMATS = ("jsonl", "parquet", "dataset")
 
+MAX_ROWS = 10_000_000  # records, rows or episodes one command writes
+
 
 def fingerprint(value: Any) -> str:
     """SHA-256 of compact, key-sorted JSON: the official MET-Bench task fingerprint."""

@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 from tqdm import tqdm
 
+from common.config import check_types, flag
 from common.errors import ConfigError, DataError
 from data_gen.procedures import catbench_prompt, check_question, question_key
 from data_gen.records import fingerprint, locate, read_records
@@ -70,6 +71,7 @@ class CatbenchOptions:
     )
 
     def __post_init__(self) -> None:
+        check_types(self, flag)
         for key in ("limit", "subset"):
             value = getattr(self, key)
             if not 0 <= value <= MAX_LIMIT:

@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from tqdm import tqdm
 
-from common.config import Seed, flag
+from common.config import Seed, check_types, flag
 from common.errors import ConfigError, DataError
 from common.files import write_json
 from data_gen.domain import Domain, domains, get_domain, published_domains, task_messages
@@ -112,6 +112,7 @@ class MetbenchOptions:
 
     def check(self, name: Callable[[str], str]) -> None:
         """One-line errors for bad values, each naming the option by `name(field)`."""
+        check_types(self, name)
         for d in self.domains:
             if d not in domains():
                 raise ConfigError(

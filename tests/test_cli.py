@@ -51,7 +51,10 @@ def _bad_pgn(tmp_path) -> str:
     "argv,message",
     [
         (["dice", *ARGS], "invalid choice"),
-        (["shell", "--split", "train", "--n", "0", "--out", "{out}"], "--n must be at least 1"),
+        (
+            ["shell", "--split", "train", "--n", "0", "--out", "{out}"],
+            "--n must be an integer in 1..10000000, got 0",
+        ),
         (["shell", *ARGS[:4], "--actions", "0", "--out", "{out}"], "actions must be"),
         (["chess", *ARGS[:4], "--actions", "5000", "--out", "{out}"], "actions must be"),
         (["shell", *ARGS, "--n-shells", "12", "--out", "{out}"], "n_shells"),

@@ -22,6 +22,7 @@ from common.config import Seed, check_range, closest, coerce, from_dict
 from common.errors import ConfigError
 from data_gen.domain import default_domains, domains, get_domain
 from data_gen.prompts import MODALITIES
+from data_gen.records import MAX_ROWS
 from data_gen.tasks import ActionCounts
 from evals.catbench_run import CatbenchOptions
 from evals.metbench_run import MetbenchOptions
@@ -52,7 +53,7 @@ class TaskSource:
     from_step: int = 0
 
     def validate(self) -> None:
-        check_range(f"data.tasks[{self.domain}].from_step", self.from_step, 0, 10_000_000)
+        check_range(f"data.tasks[{self.domain}].from_step", self.from_step, 0, MAX_STEPS)
         if self.domain not in domains():
             raise ConfigError(
                 f"data.tasks: unknown domain {self.domain!r} (choose from {', '.join(domains())})"
@@ -76,7 +77,7 @@ class DataSection:
     def validate(self) -> None:
         if not self.tasks:
             raise ConfigError("data.tasks must name at least one domain")
-        check_range("data.records", self.records, 1, 10_000_000)
+        check_range("data.records", self.records, 1, MAX_ROWS)
         if not self.modalities or len(set(self.modalities)) != len(self.modalities):
             raise ConfigError("data.modalities must name text and/or image, each once")
         for m in self.modalities:
@@ -96,6 +97,8 @@ class DataSection:
 # The project's defaults, in one place. Any other field of trl.SFTConfig (warm_start),
 # trl.GRPOConfig (grpo) or peft.LoraConfig (lora) may be set in that section; names are
 # checked against those dataclasses, values against their types.
+MAX_STEPS = 10_000_000  # training steps of any stage
+
 SFT_DEFAULTS: dict[str, Any] = {
     "per_device_train_batch_size": 32,
     "learning_rate": 1e-3,
@@ -222,10 +225,10 @@ class WarmStartSection:
     trl: dict[str, Any] = pass_through("trl.SFTConfig")  # noqa: RUF009
 
     def validate(self) -> None:
-        check_range("warm_start.steps", self.steps, 1, 10_000_000)
+        check_range("warm_start.steps", self.steps, 1, MAX_STEPS)
         check_range("warm_start.first_steps", self.first_steps, 0, self.steps)
         ActionCounts.parse(self.first_actions)
-        check_range("warm_start.check_every", self.check_every, 1, 10_000_000)
+        check_range("warm_start.check_every", self.check_every, 1, MAX_STEPS)
         check_range("warm_start.check_actions", self.check_actions, 1, 100)
         check_range("warm_start.check_size", self.check_size, 1, 100_000)
         for name, level in self.stop_levels().items():
@@ -274,12 +277,12 @@ class GRPOSection:
     trl: dict[str, Any] = pass_through("trl.GRPOConfig")  # noqa: RUF009
 
     def validate(self) -> None:
-        check_range("grpo.steps", self.steps, 1, 10_000_000)
+        check_range("grpo.steps", self.steps, 1, MAX_STEPS)
         o = self.options
         check_range("grpo.num_generations", o["num_generations"], 2, 4096)
         check_range("grpo.per_device_train_batch_size", o["per_device_train_batch_size"], 1, 65536)
         check_range("grpo.gradient_accumulation_steps", o["gradient_accumulation_steps"], 1, 4096)
-        check_range("grpo.save_steps", o["save_steps"], 1, 10_000_000)
+        check_range("grpo.save_steps", o["save_steps"], 1, MAX_STEPS)
         if not o["learning_rate"] > 0:
             raise ConfigError("grpo.learning_rate must be positive")
         if not 0 < o["temperature"] <= 10:
@@ -482,7 +485,7 @@ def _read_yaml(path: Path) -> dict:
         where = f" (line {mark.line + 1})" if mark is not None else ""
         raise ConfigError(f"{path}: not valid YAML{where}") from None
     if data is None:
-        data = {}
+        raise ConfigError(f"{path} is empty; a config names at least data.tasks")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of sections")
     return data

@@ -32,12 +32,12 @@ FILE = "train.jsonl"  # `load_dataset(DIR)` reads it as the split "train"
 def export(cfg: TrainConfig, n: int, out: str | Path, chat: bool = False) -> Path:
     """Write n GRPO rows of a config (with their oracle traces) to OUT/train.jsonl."""
     from data_gen.domain import get_domain
-    from data_gen.records import write_records
+    from data_gen.records import MAX_ROWS, write_records
     from train.curriculum import Curriculum
     from train.data import stream
     from train.stages import grpo_stream_options, task_pool
 
-    check_range("--n", n, 1, 10_000_000)
+    check_range("--n", n, 1, MAX_ROWS)
     if "image" in cfg.data.modalities:
         raise ConfigError("export writes text prompts; train on images with python -m train")
     pool = task_pool(cfg, chat)

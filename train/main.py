@@ -17,7 +17,7 @@ from pathlib import Path
 
 from common.checkpoints import checkpoint_step, checkpoints
 from common.cli import OneLineParser
-from common.config import Seed, coerce, config_changes, seed_option
+from common.config import Seed, check_range, coerce, config_changes, seed_option
 from common.errors import ConfigError, DataError
 from common.files import (
     COMPLETE,
@@ -30,7 +30,7 @@ from common.files import (
 from evals.catbench_run import CatbenchOptions
 from evals.rundir import CONTROL_DIR
 from evals.summaries import load_summary
-from train.config import EMBEDDED, TrainConfig, load_config
+from train.config import EMBEDDED, MAX_STEPS, TrainConfig, load_config
 
 
 def _eval_done(out: Path, name: str) -> bool:
@@ -257,8 +257,7 @@ def override(
     if output_dir:
         cfg.output_dir = output_dir
     if max_steps is not None:
-        if max_steps < 1:
-            raise ConfigError("--max-steps must be positive")
+        check_range("--max-steps", max_steps, 1, MAX_STEPS)
         cfg.grpo.steps = max_steps
     if seed is not None:  # every training seed; the held-out examples (eval.seed) stay
         coerce(seed, Seed, "--seed")
