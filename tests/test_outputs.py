@@ -13,7 +13,7 @@ import pytest
 
 from common.files import OUTPUT_MARKER
 from data_gen.cli import main
-from data_gen.records import read_records
+from data_gen.records import MAX_ROWS, read_records
 
 ARGS = ["shell", "--split", "train", "--n", "2", "--actions", "5"]
 
@@ -113,7 +113,7 @@ def _temp_files(folder: Path) -> list[str]:
 
 def test_sigterm_removes_the_temporary_file(tmp_path):
     out = tmp_path / "big.jsonl"
-    argv = ["-m", "data_gen", "shell", "--split", "train", "--n", "100000000"]
+    argv = ["-m", "data_gen", "shell", "--split", "train", "--n", str(MAX_ROWS)]
     proc = subprocess.Popen(
         [sys.executable, *argv, "--out", str(out)], stderr=subprocess.DEVNULL, env=os.environ
     )
