@@ -172,6 +172,11 @@ def test_lm_eval_errors_are_one_line(tiny_model, tmp_path, capsys):
         "error: statetrack_shell, from lm_eval's --metadata: --limit must lie in 1..1,000,000, "
         "got 0"
     )
+    # an image task on a text model: lm-eval's own refusal, in one line, no traceback
+    assert main([*base, "--tasks", "statetrack_shell_image", "--limit", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith("error: lm_eval: Attempted to run tasks")
     # every other command still refuses arguments it does not know
     with pytest.raises(SystemExit) as stop:
         main(["report", "x", "--bogus"])
