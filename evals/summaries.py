@@ -54,6 +54,9 @@ def collect(dirs: list[str | Path]) -> list[tuple[str, dict]]:
     return runs
 
 
+ROUNDING = 1e-9
+
+
 def load_summary(path: Path) -> dict:
     """A summary.json: task key -> task summary, each checked before any report uses it."""
     data = read_json_object(path)
@@ -73,7 +76,9 @@ def load_summary(path: Path) -> dict:
         acc, low, high = (
             task.get(f) for f in ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper")
         )
-        if None not in (acc, low, high) and not low <= acc <= high:
+        # the official interval's arithmetic leaves float error at its ends (a Wilson lower
+        # bound of 4e-19 over 0 successes): an interval misses its estimate beyond that
+        if None not in (acc, low, high) and not low - ROUNDING <= acc <= high + ROUNDING:
             raise DataError(
                 f"{path}: {key}: the interval [{low}, {high}] does not contain the accuracy {acc}"
             )

@@ -70,6 +70,19 @@ def test_the_report_names_the_damaged_file_in_one_line(case, tmp_path):
     assert not (run / "report.md").exists()
 
 
+@pytest.mark.parametrize(("right", "n"), [(0, 500), (100, 100), (0, 1), (1, 3)])
+def test_the_intervals_the_runners_write_pass_the_check(right, n, tmp_path):
+    """The official Wilson interval's float error at its ends (a lower bound of 4e-19 over no
+    successes) is not an interval that misses its estimate."""
+    from evals.summaries import load_summary
+    from rewards.stats import wilson_interval
+
+    low, high = wilson_interval(right, n)
+    entry = {"accuracy": right / n, "accuracy_ci_lower": low, "accuracy_ci_upper": high}
+    (tmp_path / "summary.json").write_text(json.dumps({"shell/text@10": entry}))
+    assert load_summary(tmp_path / "summary.json")["shell/text@10"]["accuracy"] == right / n
+
+
 def test_the_undamaged_folder_reports(tmp_path):
     run = _run(tmp_path / "run")
     assert run_main(evals, "report", str(run)).returncode == 0
