@@ -217,9 +217,10 @@ def load_questions(spec: str) -> list[dict]:
             check_question(row)
         except DataError as exc:
             raise DataError(f"{where(index)}: {exc}") from None
-        first = seen.setdefault(question_key(row), index)
+        key = question_key(row)
+        first = seen.setdefault(key, index)
         if first != index:
-            title, _, (i, j), way = question_key(row)
+            title, _, (i, j), way = key
             raise DataError(
                 f"{where(index)}: the same question as {where(first)} (plan {title!r}, steps "
                 f"{i + 1} and {j + 1}, {way}); a question may appear once"

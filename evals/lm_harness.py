@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Any
 
-from common.config import Seed, from_dict, unknown_key
+from common.config import Seed, from_dict
 from common.errors import ConfigError
 from data_gen.domain import get_domain, task_messages
 from data_gen.images import decode_png, is_image_field, split_images
@@ -346,8 +346,4 @@ def check_lm_eval_args(argv: list[str]) -> None:
     for key in metadata:
         if key in TASK_OWN:
             raise ConfigError(f"--metadata: {key!r} is each task's own; choose tasks with --tasks")
-    known = [f.name for f in fields(TaskMetadata)]
-    unknown = sorted(set(metadata) - set(known))
-    if unknown:
-        raise unknown_key("--metadata", unknown[0], known)
-    task_metadata(metadata, "--tasks " + tasks)
+    from_dict(TaskMetadata, metadata, "--metadata")  # unknown keys name the closest; types

@@ -183,8 +183,8 @@ def reward_func(
     warned: list[Exception] = []
 
     def reward(prompts: Sequence | None = None, completions: Sequence | None = None, **columns):
-        try:
-            n = check_columns(completions, {"prompts": prompts, **columns})
+        try:  # completions and prompts here; rows_from_columns checks the other columns
+            n = check_columns(completions, {"prompts": prompts})
             rows = rows_from_columns(n, columns)
         except ValueError as exc:
             raise ValueError(f"reward {name}: {exc}") from None

@@ -23,7 +23,7 @@ from tqdm import tqdm
 from common.cli import OneLineParser
 from common.config import check_range, seed_option
 from common.errors import ConfigError, DataError
-from common.files import own_folder
+from common.files import check_owned, own_folder
 from train.config import TrainConfig, load_config
 
 FILE = "train.jsonl"  # `load_dataset(DIR)` reads it as the split "train"
@@ -38,6 +38,7 @@ def export(cfg: TrainConfig, n: int, out: str | Path, chat: bool = False) -> Pat
     from train.stages import grpo_stream_options, task_pool
 
     check_range("--n", n, 1, MAX_ROWS)
+    check_owned(out)  # before the pool is built; claimed when the rows are written
     if "image" in cfg.data.modalities:
         raise ConfigError("export writes text prompts; train on images with python -m train")
     pool = task_pool(cfg, chat)
