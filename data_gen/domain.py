@@ -23,6 +23,7 @@ from common.config import from_dict
 from common.errors import ConfigError, DataError
 from data_gen import prompts
 from data_gen.records import fingerprint
+from rewards import functions
 from rewards.perception import Perception
 from rewards.scorers import SCORERS, Scorer
 
@@ -284,6 +285,12 @@ def scorer_for(row: dict) -> Scorer:
         return domains()[name].scorer
     known = sorted({*SCORERS, *domains()})
     raise ConfigError(f"no scorer for {name!r} (known: {', '.join(known)})")
+
+
+def reward_table() -> functions.RewardTable:
+    """Every reward by name: the generic ones and those the domains' scorers define."""
+    scorers = {id(s): s for s in (*SCORERS.values(), *(d.scorer for d in domains().values()))}
+    return functions.reward_table(scorers.values())
 
 
 def task_messages(

@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -161,8 +161,11 @@ def _parsed(text: str, row: dict, scorer: Scorer) -> float:
     return float(scorer.parse(text, row) is not None)
 
 
+Score = Callable[[str, dict, Scorer], float | None]
+RewardTable = dict[str, tuple[Score, float | None]]
+
 # name -> (score(text, row, scorer), value when the row cannot be scored)
-REWARDS: dict[str, tuple[Callable[[str, dict, Scorer], float | None], float | None]] = {
+REWARDS: RewardTable = {
     "correctness": (_correctness, 0.0),
     "partial_credit": (lambda t, r, s: _correctness(t, r, s, partial=True), 0.0),
     "trace": (trace_score, None),
@@ -172,13 +175,38 @@ REWARDS: dict[str, tuple[Callable[[str, dict, Scorer], float | None], float | No
 }
 
 
+def _own(name: str) -> Score:
+    def score(text: str, row: dict, scorer: Scorer) -> float | None:
+        own = dict(scorer.rewards).get(name)
+        return None if own is None else own(text, row)
+
+    return score
+
+
+def reward_table(scorers: Iterable[Scorer]) -> RewardTable:
+    """The generic rewards and the scorers' own (`Scorer.rewards`), by name; a row whose
+    scorer has no reward of that name gets None from it (not scored)."""
+    table = dict(REWARDS)
+    own: set[str] = set()
+    for scorer in scorers:
+        for name, _ in scorer.rewards:
+            if name in table and name not in own:
+                raise ConfigError(f"a scorer's reward {name!r} shadows a generic reward")
+            own.add(name)
+            table[name] = (_own(name), None)
+    return table
+
+
 def reward_func(
-    name: str, scorer_for: ScorerLookup, domains: Sequence[str] | None = None
+    name: str,
+    scorer_for: ScorerLookup,
+    domains: Sequence[str] | None = None,
+    table: RewardTable = REWARDS,
 ) -> RewardFunc:
     """The TRL reward function `name`, scoring each row with `scorer_for(row)`. With `domains`,
     rows of other domains get None (no reward from this function), and the function's name
     (the key TRL logs it under) says which domains it scores."""
-    score, fallback = REWARDS[name]
+    score, fallback = table[name]
     only = set(domains) if domains else None
     warned: list[Exception] = []
 
@@ -222,18 +250,24 @@ class RewardSpec:
         return f"{self.name}:{'+'.join(self.domains)}" if self.domains else self.name
 
     def validate(self) -> None:
-        if self.name not in REWARDS:
-            raise ConfigError(f"unknown reward {self.name!r} (choose from {', '.join(REWARDS)})")
         if not math.isfinite(self.weight):
             raise ConfigError(f"reward {self.name!r}: weight must be a finite number")
 
 
+def check_names(specs: Sequence[RewardSpec], table: RewardTable = REWARDS) -> None:
+    """A ConfigError for the first reward `table` does not hold."""
+    for spec in specs:
+        if spec.name not in table:
+            raise ConfigError(f"unknown reward {spec.name!r} (choose from {', '.join(table)})")
+
+
 def build_rewards(
-    specs: Sequence[RewardSpec], scorer_for: ScorerLookup
+    specs: Sequence[RewardSpec], scorer_for: ScorerLookup, table: RewardTable = REWARDS
 ) -> tuple[list[RewardFunc], list[float]]:
     """Reward functions and weights for GRPOConfig(reward_weights=...); weight 0 = a metric."""
     if not specs:
         raise ConfigError("at least one reward is needed")
+    check_names(specs, table)
     for spec in specs:
         spec.validate()
     if all(spec.weight == 0 for spec in specs):
@@ -242,5 +276,5 @@ def build_rewards(
     repeated = sorted({x for x in labels if labels.count(x) > 1})
     if repeated:
         raise ConfigError(f"rewards: {', '.join(repeated)} given twice")
-    funcs = [reward_func(s.name, scorer_for, s.domains) for s in specs]
+    funcs = [reward_func(s.name, scorer_for, s.domains, table) for s in specs]
     return funcs, [float(s.weight) for s in specs]

@@ -352,6 +352,8 @@ def summarize(rows: list[dict], scorer) -> dict:
             detail = f"lacks {exc}" if isinstance(exc, KeyError) else str(exc)
             raise TargetError(f"{where}: {detail}") from None
     summary = aggregate(results, scorer.ci)
+    if scorer.summary is not None and results:
+        summary.update(scorer.summary(results))
     if not good:  # nothing was scored: no accuracy, rather than a score of 0
         summary.update(accuracy=None, accuracy_pm=None, accuracy_ci_lower=None)
         summary.update(accuracy_ci_upper=None)

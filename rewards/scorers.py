@@ -35,6 +35,14 @@ class Scorer:
     # summary fields beyond the accuracy, (field, label): reported beside it and logged
     extras: tuple[tuple[str, str], ...] = ()
     baseline_extras: tuple[str, ...] = ()  # of those, the ones kept for the no-tracking baseline
+    lower_is_better: tuple[str, ...] = ()  # of those, the ones where lower is better
+    # those fields from the per-example metrics (the interval fields come from `aggregate`)
+    summary: Callable[[list[dict]], dict] | None = None
+    # rewards of this answer type beyond the generic ones, (name, score(text, row) in [0, 1])
+    rewards: tuple[tuple[str, Callable[[str, dict], float]], ...] = ()
+    # a score of a response that needs no answer key (a verifier at inference time), for
+    # ranking sampled responses; None when the task has none
+    rank: Callable[[str, dict], float] | None = None
 
     def example_metrics(self, row: dict, response: object) -> dict:
         if self.metrics is not None:

@@ -275,3 +275,23 @@ def test_trl_script_rewards_stop_in_one_line_on_malformed_columns(case, capsys):
     assert info.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err and err.startswith("error: reward correctness")
+
+
+def test_a_scorers_own_rewards_join_the_table_and_score_only_its_rows():
+    import dataclasses
+
+    from rewards.functions import reward_table
+    from rewards.scorers import COUNT
+
+    own = dataclasses.replace(COUNT, rewards=(("longer", lambda text, row: len(text) / 10),))
+    table = reward_table([COUNT, own])
+    assert set(table) == {*REWARDS, "longer"}
+    lookup = {"own": own, "count": COUNT}
+    func = reward_func("longer", lambda row: lookup[row["domain"]], table=table)
+    got = func(None, ["abcde", "abcde"], domain=["own", "count"], target=["1", "1"])
+    assert got == [0.5, None]
+    with pytest.raises(ConfigError, match="unknown reward 'longer'"):
+        build_rewards([RewardSpec("longer")], scorer_for)  # the generic table alone
+    shadow = dataclasses.replace(COUNT, rewards=(("format", lambda text, row: 1.0),))
+    with pytest.raises(ConfigError, match="shadows"):
+        reward_table([shadow])

@@ -20,13 +20,13 @@ import yaml
 
 from common.config import Seed, check_range, closest, coerce, from_dict
 from common.errors import ConfigError
-from data_gen.domain import default_domains, domains, get_domain
+from data_gen.domain import default_domains, domains, get_domain, reward_table
 from data_gen.prompts import MODALITIES
 from data_gen.records import MAX_ROWS
 from data_gen.tasks import ActionCounts
 from evals.catbench_run import CatbenchOptions
 from evals.metbench_run import MetbenchOptions
-from rewards.functions import RewardSpec
+from rewards.functions import RewardSpec, check_names
 from train.default_model import TinyModelConfig
 
 EMBEDDED = "embedded"
@@ -397,6 +397,7 @@ class TrainConfig:
 
     def validate(self) -> None:
         trained = {t.domain for t in self.data.tasks}
+        check_names(self.rewards, reward_table())
         for spec in self.rewards:
             spec.validate()
             for d in spec.domains or []:

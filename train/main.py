@@ -191,10 +191,11 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
     out = Path(cfg.output_dir)
     check_run_dir(out, cfg, resume, control)
     check_writable(out)
-    from data_gen.domain import scorer_for
+    from data_gen.domain import reward_table, scorer_for
     from rewards.functions import build_rewards
 
-    build_rewards(cfg.rewards, scorer_for)  # unknown names and all-zero weights fail here
+    # unknown names and all-zero weights fail here
+    build_rewards(cfg.rewards, scorer_for, reward_table())
     catbench = catbench_source(cfg, state.is_main_process)
     if state.is_main_process:
         own_folder(out)

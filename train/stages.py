@@ -13,7 +13,7 @@ from transformers import TrainerCallback
 
 from common.checkpoints import checkpoint_step, checkpoints
 from common.files import COMPLETE, atomic_path, read_json_object, write_json
-from data_gen.domain import get_domain, scorer_for
+from data_gen.domain import get_domain, reward_table, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.models import processing_class
 from evals.rundir import CONTROL_DIR
@@ -384,7 +384,7 @@ def build_grpo_trainer(
     dataset = IterableDataset.from_generator(
         stream, gen_kwargs=grpo_stream_options(cfg, pool, curriculum)
     )
-    funcs, weights = build_rewards(cfg.rewards, scorer_for)
+    funcs, weights = build_rewards(cfg.rewards, scorer_for, reward_table())
     args = GRPOConfig(
         output_dir=str(out),
         max_steps=g.steps,

@@ -2,10 +2,11 @@
 
   trl grpo ... --reward_funcs train.trl_rewards.correctness train.trl_rewards.trace
 
-Each name in `rewards.functions.REWARDS` is a module attribute here, scoring a row with its
-domain's scorer (the `domain` column of a `python -m train.export` dataset). A dataset without
-the columns every reward reads, or with a malformed column (not one value per completion, a
-`meta` that is not JSON), stops the run in one line naming the column.
+Each reward (`data_gen.domain.reward_table()`: the generic ones and those a domain's scorer
+defines) is a module attribute here, scoring a row with its domain's scorer (the `domain`
+column of a `python -m train.export` dataset). A dataset without the columns every reward
+reads, or with a malformed column (not one value per completion, a `meta` that is not JSON),
+stops the run in one line naming the column.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from data_gen.domain import scorer_for
-from rewards.functions import REWARDS, RewardFunc, reward_func
+from data_gen.domain import reward_table, scorer_for
+from rewards.functions import RewardFunc, reward_func
 
 NEEDED = ("domain", "target")  # the scorer is the row's domain's; it compares with the target
 
@@ -25,8 +26,11 @@ def _stop(message: str) -> NoReturn:
     raise SystemExit(2)  # inside TRL's loop: one line, not a traceback
 
 
+TABLE = reward_table()
+
+
 def _checked(name: str) -> RewardFunc:
-    func = reward_func(name, scorer_for)
+    func = reward_func(name, scorer_for, table=TABLE)
 
     def reward(prompts: Sequence | None = None, completions: Sequence | None = None, **columns):
         missing = [c for c in NEEDED if c not in columns]
@@ -44,5 +48,5 @@ def _checked(name: str) -> RewardFunc:
     return reward
 
 
-globals().update({name: _checked(name) for name in REWARDS})
-__all__ = list(REWARDS)
+globals().update({name: _checked(name) for name in TABLE})
+__all__ = list(TABLE)
