@@ -8,12 +8,11 @@ import pytest
 
 from common.errors import DataError
 from data_gen.cli import main
-from data_gen.crafting import mclog
+from data_gen.crafting import mclog, minerl, vpt
 from data_gen.crafting.episodes import sim_episode
-from data_gen.domains.minecraft import minerl, vpt
+from data_gen.crafting.minerl import EQUIP_TYPES
+from data_gen.crafting.ticks import visible
 from data_gen.domains.minecraft.metbench_rows import load_metbench_rows
-from data_gen.domains.minecraft.minerl import EQUIP_TYPES
-from data_gen.domains.minecraft.ticks import visible
 
 EPISODES = [sim_episode("minecraft", "train", 0, j, None, 0.2) for j in range(25)]
 

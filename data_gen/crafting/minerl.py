@@ -12,7 +12,7 @@ from common.errors import DataError
 from common.files import atomic_path
 from data_gen.crafting import mclog
 from data_gen.crafting.recipes import MINERL_ITEMS
-from data_gen.domains.minecraft.ticks import KEYS, compress, tick_states
+from data_gen.crafting.ticks import KEYS, compress, tick_states
 
 ENUMS = ("craft", "nearbyCraft", "nearbySmelt", "place", "equip")
 EQUIP_TYPES = {"air", "wooden_axe", "wooden_pickaxe", "stone_axe", "stone_pickaxe"}

@@ -10,7 +10,7 @@ from common.errors import DataError
 from common.files import atomic_path
 from data_gen.crafting import mclog
 from data_gen.crafting.recipes import SMELTS
-from data_gen.domains.minecraft.ticks import compress, tick_states
+from data_gen.crafting.ticks import compress, tick_states
 from data_gen.records import json_lines
 
 VPT_NAMES = {"log": "oak_log", "planks": "oak_planks"}

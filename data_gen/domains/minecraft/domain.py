@@ -9,7 +9,6 @@ import json
 import random
 import sys
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
@@ -17,10 +16,11 @@ from tqdm import tqdm
 from common.config import add_arguments, check_range, from_namespace, seed_option
 from common.errors import ConfigError, DataError
 from common.files import atomic_path
-from data_gen.crafting import episodes, mclog
+from data_gen.crafting import episodes, mclog, minerl, vpt
 from data_gen.crafting.episodes import EpisodeConfig
+from data_gen.crafting.logs import load_log, log_paths
 from data_gen.domain import Domain
-from data_gen.domains.minecraft import minerl, questions, trace, vpt
+from data_gen.domains.minecraft import questions, trace
 from data_gen.prompts import image_part, numbered_prompt
 from data_gen.records import fingerprint, record_int, write_records
 from rewards.scorers import choice_scorer
@@ -82,30 +82,12 @@ def _logs(args: argparse.Namespace) -> str:
     return f"wrote {args.n} {args.format} episodes to {args.out}"
 
 
-def load_any(path: Path, source: str) -> mclog.Episode:
-    if source == "minerl":
-        ep = minerl.load_minerl(path)
-    elif source == "vpt":
-        ep = vpt.load_vpt(path)
-    else:
-        ep = mclog.read_log(path)
-    mclog.check(ep, str(path))
-    return ep
-
-
 def _episodes(args: argparse.Namespace) -> Iterator[mclog.Episode]:
-    root = Path(args.logs)
-    if not root.is_dir():
-        raise DataError(f"{root}: no such folder")
-    paths = (
-        sorted(p for p in root.iterdir() if p.is_dir())
-        if args.source == "minerl"
-        else sorted(root.glob("*.jsonl"))
-    )
+    paths = log_paths(args.logs, args.source)
     args.skipped = 0
     for path in tqdm(paths, desc="logs", unit="ep", disable=None):
         try:
-            yield load_any(path, args.source)
+            yield load_log(path, args.source)
         except DataError as exc:
             if not args.skip_bad:
                 raise
