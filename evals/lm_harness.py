@@ -20,7 +20,7 @@ from typing import Any
 
 from common.config import Seed, from_dict
 from common.errors import ConfigError
-from data_gen.domain import get_domain, task_messages
+from data_gen.domain import Domain, domains, get_domain, task_messages
 from data_gen.images import decode_png, is_image_field, split_images
 from evals.backends import message_text
 from evals.metbench_run import MetbenchOptions, base_row, plan, prompt_style, summarize_task
@@ -119,7 +119,7 @@ def _answered(doc: dict, results: list[str], metrics: tuple[str, ...]) -> dict:
 
 
 def metbench_results(doc: dict, results: list[str]) -> dict:
-    return _answered(doc, results, METBENCH_METRICS)
+    return _answered(doc, results, task_metrics(get_domain(json.loads(doc["row"])["domain"])))
 
 
 def _summary_key(key: str, summarize: Callable[[list[dict]], dict]) -> Callable[[list], Any]:
@@ -138,6 +138,39 @@ METBENCH_METRICS = ("accuracy", "accuracy_ci_lower", "accuracy_ci_upper", "inval
 accuracy, accuracy_ci_lower, accuracy_ci_upper, invalid_pred_count = (
     _summary_key(key, _metbench_summary) for key in METBENCH_METRICS
 )
+
+
+def task_metrics(spec: Domain) -> tuple[str, ...]:
+    """A domain task's metrics: the official summary's, its scorer's extra fields and the
+    mean of each reward its scorer defines."""
+    scorer = spec.scorer
+    return (*METBENCH_METRICS, *(f for f, _ in scorer.extras), *(n for n, _ in scorer.rewards))
+
+
+def _reward_mean(name: str) -> Callable[[list], float]:
+    def aggregate(rows: list[dict]) -> float:
+        score = dict(get_domain(rows[0]["domain"]).scorer.rewards)[name]
+        return sum(score(r["response"], r) for r in rows) / len(rows)
+
+    aggregate.__name__ = name
+    return aggregate
+
+
+def _domain_aggregations() -> dict[str, Callable[[list], Any]]:
+    """Module attributes for every domain's extra metrics (lm-eval imports them by name)."""
+    out: dict[str, Callable[[list], Any]] = {}
+    for spec in domains().values():
+        for field, _ in spec.scorer.extras:
+            out[field] = _summary_key(field, _metbench_summary)
+        for name, _ in spec.scorer.rewards:
+            out[name] = _reward_mean(name)
+    taken = sorted(set(out) & set(globals()))
+    if taken:
+        raise ConfigError(f"lm-eval metric names taken by this module: {', '.join(taken)}")
+    return out
+
+
+globals().update(_domain_aggregations())
 
 
 def catbench_dataset(**metadata: Any) -> dict:
@@ -217,11 +250,15 @@ _METRIC = """\
 LOWER_IS_BETTER = ("invalid_pred_count", "unparsed")
 
 
+def _lower_is_better() -> set[str]:
+    return {*LOWER_IS_BETTER, *(f for d in domains().values() for f in d.scorer.lower_is_better)}
+
+
 def _task_yaml(task: str, tags: list[str], kind: str, kwargs: dict, metrics: tuple) -> str:
     image = kwargs.get("modality") == "image"
+    lower = _lower_is_better()
     listed = "".join(
-        _METRIC.format(name=m, here=_HERE, higher=str(m not in LOWER_IS_BETTER).lower())
-        for m in metrics
+        _METRIC.format(name=m, here=_HERE, higher=str(m not in lower).lower()) for m in metrics
     )
     return _TASK.format(
         task=task,
@@ -242,8 +279,6 @@ MAX_TOKENS = 512  # `evals metbench run`'s default --max-tokens for the hf backe
 def _tasks() -> dict[str, dict]:
     """Task name -> the metbench dataset's arguments: one per registered domain, and one with
     the actions as images per domain that renders them (tagged `statetrack_image`)."""
-    from data_gen.domain import domains
-
     tasks = {f"{TAG}_{name}": {"domain": name} for name in domains()}
     for name, spec in domains().items():
         if spec.takes("images"):
@@ -269,7 +304,7 @@ def write_tasks(out: str, questions: str | None = None) -> list[str]:
             [f"{TAG}_image" if "modality" in kwargs else TAG],
             "metbench",
             kwargs,
-            METBENCH_METRICS,
+            task_metrics(get_domain(kwargs["domain"])),
         )
         for task, kwargs in _tasks().items()
     }
