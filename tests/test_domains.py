@@ -63,9 +63,13 @@ def test_oracle_scores_one_and_a_wrong_answer_zero(name):
     spec = get_domain(name)
     tasks = _tasks(spec)
     oracle = [spec.write_trace(t) for t in tasks]
-    # a wrong answer: the oracle of another task with a different target
+    # a wrong answer: the oracle of another task with a different target; where many answers
+    # are right (another goal's plan may make this goal on its way), the oracle without the
+    # step that makes the goal
     wrong = [
-        next(spec.write_trace(o) for o in tasks if str(o["target"]) != str(t["target"]))
+        spec.write_trace(dict(t, oracle_plan=t["oracle_plan"][:-1]))
+        if name == "plan"
+        else next(spec.write_trace(o) for o in tasks if str(o["target"]) != str(t["target"]))
         for t in tasks
     ]
     rows = _rows(spec, tasks)

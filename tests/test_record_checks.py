@@ -84,10 +84,12 @@ def corruptions(record: dict, required: tuple[str, ...], optional: tuple[str, ..
 
 # Free text with nothing to check it against: any action text is a Minecraft action (the
 # real rows' contents are not published), and a plan's title and step texts are any text
-# (whether steps depend comes from a recipe graph the question does not carry).
+# (whether steps depend comes from a recipe graph the question does not carry). A crafting
+# plan's source is an episode's id, and one block fewer within reach is another valid start.
 FREE_TEXT = {
     "minecraft": ("action changed text",),
     "procedure": ("title changed text", "steps one short", "steps["),
+    "plan": ("source changed text", "reach one short"),
 }
 
 
