@@ -262,9 +262,29 @@ def lm_eval(args: argparse.Namespace) -> int:
     return run_lm_eval(args.passed, _write_lm_eval_tasks(args))
 
 
+def rerank(args: argparse.Namespace) -> int:
+    from common.files import check_owned
+    from evals import rerank as runner
+    from evals.backends.hf import HFBackend
+
+    options = from_namespace(runner.RerankOptions, args)
+    check_owned(args.output)
+    backend = HFBackend(
+        model=args.model,
+        adapter=args.adapter,
+        max_tokens=options.max_tokens,
+        batch_size=args.batch_size,
+        device=args.device,
+        dtype=args.dtype,
+    )
+    print(runner.table(runner.run(options, backend, args.output)))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from evals.catbench_run import CatbenchOptions
     from evals.metbench_run import MetbenchOptions
+    from evals.rerank import RerankOptions
 
     parser = OneLineParser(prog="python -m evals", description=__doc__)
     benches = parser.add_subparsers(dest="bench", required=True, parser_class=OneLineParser)
@@ -319,6 +339,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="task folder (default as for lm-eval-tasks)")
     p.add_argument("--questions", default=None, help="CaT-Bench question file")
     p.set_defaults(func=lm_eval, passes_through=True)
+    p = benches.add_parser(
+        "rerank", help="greedy against the best of k samples by the domain's answer-free score"
+    )
+    p.add_argument("--model", required=True, help="HF model id or local path")
+    p.add_argument("--adapter", default=None, help="a PEFT LoRA adapter folder")
+    p.add_argument("--output", required=True, help="folder for summary.json and samples.jsonl")
+    p.add_argument("--batch-size", type=int, default=16, help="greedy prompts per generate call")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--dtype", choices=("auto", "float32", "bfloat16"), default="auto")
+    add_arguments(p, RerankOptions)
+    p.set_defaults(func=rerank)
     p = benches.add_parser("report", help="Markdown report and plots of run folders")
     p.add_argument("dirs", nargs="+", help="run folders, or a training run's output folder")
     p.add_argument("--out", default=None, help="report folder (default: the first DIR)")
