@@ -58,12 +58,17 @@ def test_the_folder_holds_a_task_per_domain_and_catbench(task_folder, capsys):
     text = (task_folder / "statetrack_chess.yaml").read_text()
     assert 'dataset_kwargs: {"domain": "chess"}' in text
     assert "!function evals.lm_harness.accuracy" in text
+    assert "!function evals.lm_harness.exact_match" in text  # the scorer's extras
+    text = (task_folder / "statetrack_plan.yaml").read_text()
+    for metric in ("executable_rate", "plan_goal", "plan_executability"):
+        assert f"!function evals.lm_harness.{metric}\n    higher_is_better: true" in text
+    assert "evals.lm_harness.mean_inserted\n    higher_is_better: false" in text
 
 
 def test_oracle_answers_score_one_by_the_domain_summary():
     """The aggregates are the official summary's keys over the task's rows: oracle traces
     score 1.0, and a corrupted answer for one example lowers it by that example's share."""
-    for name in ("shell", "boxes", "minecraft", "procedure", "chess"):
+    for name in ("shell", "boxes", "minecraft", "procedure", "chess", "plan"):
         spec = get_domain(name)
         docs = list(lm_harness.metbench_dataset(name, limit=4, prompt="training")["test"])
         (selection,) = plan(MetbenchOptions(domains=[name], limit=4))
@@ -73,6 +78,8 @@ def test_oracle_answers_score_one_by_the_domain_summary():
             answered = lm_harness.metbench_results(doc, [spec.write_trace(example)])
             rows.append(answered["accuracy"])
         assert lm_harness.accuracy(rows) == 1.0, name
+        for reward, _ in spec.scorer.rewards:  # each mean is the reward's, 1 for the oracle
+            assert getattr(lm_harness, reward)(rows) == 1.0, (name, reward)
         rows[0] = dict(rows[0], response="FINAL ANSWER: ?")
         expected = summarize_task(rows, spec)
         assert lm_harness.accuracy(rows) == expected["accuracy"] < 1.0, name
@@ -109,8 +116,10 @@ def test_lm_eval_equals_the_runners_on_every_domain(
 
     for name in names:
         key = f"{name}/text"
-        for metric in lm_harness.METBENCH_METRICS:
-            assert results[f"statetrack_{name}"][f"{metric},none"] == summary[key][metric], key
+        for metric in lm_harness.task_metrics(get_domain(name)):
+            if metric in summary[key]:  # the official metrics and the scorer's extras
+                got = results[f"statetrack_{name}"][f"{metric},none"]
+                assert got == summary[key][metric], (key, metric)
         rows = {r["example_id"]: r for r in read_records(run / f"{name}-text.jsonl")}
         (samples,) = out.rglob(f"samples_statetrack_{name}_*.jsonl")
         answered = list(read_records(samples))
