@@ -9,7 +9,8 @@ import pytest
 
 from common.errors import DataError
 from data_gen.cli import main as data_gen_main
-from data_gen.crafting import planner
+from data_gen.crafting import mclog, planner
+from data_gen.crafting.logs import load_log, log_paths
 from data_gen.domain import get_domain, reward_table, scorer_for
 from data_gen.records import read_records
 from evals.metbench_run import MetbenchOptions, plan
@@ -150,8 +151,15 @@ def test_real_episode_logs_give_the_start_states(tmp_path, fmt):
     assert {r["source"].removeprefix("v4_") for r in rows} <= {
         f"sim-train-{j:06d}" for j in range(3)
     }
+    episodes = {ep.header["episode_id"]: ep for ep in map(_load(fmt), log_paths(logs, fmt))}
     for row in rows:
         PLAN.check_record(row)
+        held = [i for inv in mclog.inventories(episodes[row["source"]]) for i in inv]
+        assert row["goal"] in held and not row["inventory"].get(row["goal"])  # reached later
+
+
+def _load(fmt: str):
+    return lambda path: load_log(path, fmt)
 
 
 def test_bad_records_and_options_are_named(tmp_path, capsys):

@@ -44,7 +44,11 @@ class PlanConfig(EpisodeConfig):
     )
     episodes: str | None = field(
         default=None,
-        metadata={"help": "take start states from this folder of logs", "input": True},
+        metadata={
+            "help": "take start states, and the goals their players went on to reach, from "
+            "this folder of logs",
+            "input": True,
+        },
     )
     episode_format: str = field(default="mclog", metadata={"help": ", ".join(FORMATS)})
 
@@ -83,13 +87,27 @@ def _mined(plan: list[str]) -> set[str]:
     return {a["item"] for line in plan if (a := planner.parse_action(line))["name"] == "mine"}
 
 
+def _obtained_later(states: list[tuple[dict[str, int], str]], k: int) -> set[str]:
+    """The items the player went on to obtain after state k (not held at k, held later)."""
+    held = states[k][0]
+    return {i for inv, _ in states[k + 1 :] for i, n in inv.items() if n > 0 and not held.get(i)}
+
+
 def make_task(
-    rng: random.Random, states: list[tuple[dict[str, int], str]], tiers: list[str]
+    rng: random.Random,
+    states: list[tuple[dict[str, int], str]],
+    tiers: list[str],
+    episode_goals: bool = False,
 ) -> dict | None:
     """A goal and a start from one episode's states, the blocks in reach those the oracle
-    mines (and others by chance); None when no goal is left to reach from a drawn state."""
-    inventory, equipped = rng.choice(states)
+    mines (and others by chance); None when no goal is left to reach from a drawn state.
+    With `episode_goals` the goal is an item the episode's player went on to obtain."""
+    k = rng.randrange(len(states))
+    inventory, equipped = states[k]
     goals = [g for t in tiers for g in TIERS[t] if not inventory.get(g)]
+    if episode_goals:
+        later = _obtained_later(states, k)
+        goals = [g for g in goals if g in later]
     if not goals:
         return None
     goal = rng.choice(goals)
@@ -244,7 +262,7 @@ class PlanDomain(Domain):
                 else:
                     j = idx * 1000 + attempt
                     ep = sim_episode(STARTS, split, seed, j, config.goal, config.noise)
-                task = make_task(rng, _start_states(ep), config.tiers)
+                task = make_task(rng, _start_states(ep), config.tiers, episode_goals=bool(real))
                 if task is not None:
                     break
             else:
