@@ -3,8 +3,9 @@
 # Many plans reach a goal; the reward is the simulator's verdict on the plan written
 # (plan_goal: reached or not; plan_executability: the share of the repaired plan the model
 # wrote and that ran), not a match with one oracle answer. Stages: build the embedded model
-# -> SFT warm start on the oracle's plans (goals of every tier, wood to iron) -> GRPO with
-# LoRA on the planning rewards. Held-out: 500 (goal, start) pairs never trained on. The
+# -> SFT warm start on the oracle's plans, 300 steps (goals of every tier, wood to iron) ->
+# 150 GRPO steps with LoRA on the planning rewards, 4 prompts x 8 completions a step. About
+# 7 minutes on 2 cores, evals included (docs/experiments/plan.md). Held-out: 500 (goal, start) pairs never trained on. The
 # token-matched control: the same command with `--control sft` (into DIR/sft-control).
 output_dir: runs/plan
 model: {name: embedded}
@@ -12,20 +13,20 @@ data:
   tasks: [{domain: plan}]
   records: 20000
 warm_start:
-  steps: 600
+  steps: 300
   per_device_train_batch_size: 32
   learning_rate: 0.001
   check_every: 100
   check_size: 128
 grpo:
-  steps: 30
+  steps: 150
   learning_rate: 0.0003
   per_device_train_batch_size: 32
   num_generations: 8
   max_completion_length: 192  # the longest oracle plan (iron tier) is 153 tokens
   temperature: 1.0
   num_iterations: 2
-  save_steps: 10
+  save_steps: 25
 lora: {r: 16, lora_alpha: 32, target_modules: all-linear}
 curriculum: {enabled: false}
 rewards:
