@@ -4,9 +4,10 @@
 # (plan_goal: reached or not; plan_executability: the share of the repaired plan the model
 # wrote and that ran), not a match with one oracle answer. Stages: build the embedded model
 # -> SFT warm start on the oracle's plans, 300 steps (goals of every tier, wood to iron) ->
-# 150 GRPO steps with LoRA on the planning rewards, 4 prompts x 8 completions a step. About
-# 7 minutes on 2 cores, evals included (docs/experiments/plan.md). Held-out: 500 (goal, start) pairs never trained on. The
-# token-matched control: the same command with `--control sft` (into DIR/sft-control).
+# 150 GRPO steps with LoRA on the planning rewards, 8 prompts x 8 completions a step; about
+# 7 minutes on 2 cores, evals included (docs/experiments/plan.md). Held-out: 500 (goal,
+# start) pairs never trained on. The token-matched control: the same command with
+# `--control sft` (into DIR/sft-control).
 output_dir: runs/plan
 model: {name: embedded}
 data:
@@ -21,7 +22,7 @@ warm_start:
 grpo:
   steps: 150
   learning_rate: 0.0003
-  per_device_train_batch_size: 32
+  per_device_train_batch_size: 64  # 8 prompts x 8 completions: 32 (4 prompts) gained less
   num_generations: 8
   max_completion_length: 192  # the longest oracle plan (iron tier) is 153 tokens
   temperature: 1.0
