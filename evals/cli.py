@@ -277,7 +277,7 @@ def rerank(args: argparse.Namespace) -> int:
         device=args.device,
         dtype=args.dtype,
     )
-    print(runner.table(runner.run(options, backend, args.output)))
+    print(runner.table(runner.run(options, backend, args.output), options.against))
     return 0
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
@@ -18,8 +19,9 @@ from common.errors import ConfigError
 from common.files import atomic_path, own_folder, write_json
 from data_gen.domain import domains, get_domain, task_messages
 from evals.metbench_run import MetbenchOptions, base_row, plan, prompt_style
+from evals.paired import compare, example_scores
 from rewards.metbench import through_answer_line
-from rewards.stats import paired, wilson_interval
+from rewards.stats import wilson_interval
 
 
 def ranked_domains() -> list[str]:
@@ -37,6 +39,10 @@ class RerankOptions:
     prompt: str = field(default="paper", metadata={"help": "paper, training or a style"})
     seed: Seed = field(default=0, metadata={"help": "seed of the test split and the samples"})
     max_tokens: int = field(default=512, metadata={"help": "new tokens per response"})
+    against: list[str] = field(
+        default_factory=list,
+        metadata={"help": "eval folders (a training run's evals/final, ...) to compare k with"},
+    )
 
     def validate(self) -> None:
         for name in self.domains:
@@ -51,6 +57,10 @@ class RerankOptions:
         check_range("max_tokens", self.max_tokens, 1, 1_000_000)
         if not 0 < self.temperature <= 2:
             raise ConfigError(f"temperature must be in (0, 2], got {self.temperature}")
+        for folder in self.against:
+            for name in self.domains:
+                if not (Path(folder) / f"{name}-text.jsonl").is_file():
+                    raise ConfigError(f"against: {folder} holds no {name}-text.jsonl to compare")
 
 
 def sample(backend: Any, prompt: Any, k: int, temperature: float, seed: int) -> list[dict]:
@@ -110,6 +120,20 @@ def _accuracy(values: list[int]) -> dict:
     return {"accuracy": sum(values) / len(values), "ci_lower": low, "ci_upper": high}
 
 
+def _paired(ours: dict[str, int], other: dict[str, float]) -> dict | None:
+    """k's picks against another decoding or eval on the examples both scored."""
+    test = compare(ours, other)
+    if test is None:
+        return None
+    return {
+        "difference": test.difference,
+        "ci": [test.ci_lower, test.ci_upper],
+        "p_value": test.p_value,
+        "test": test.test,
+        "n": test.n,
+    }
+
+
 def run(options: RerankOptions, backend: Any, out: str) -> dict:
     """Greedy and ranked-of-k accuracy per domain into `out` (summary.json, samples.jsonl)."""
     folder = own_folder(out)
@@ -151,14 +175,14 @@ def run(options: RerankOptions, backend: Any, out: str) -> dict:
                 }
             )
         task = {name: _accuracy(values) for name, values in right.items()}
+        ids = [e["example_id"] for e in selection.examples]
         for k in options.ks:
-            test = paired(right[f"k={k}"], right["greedy"])
-            task[f"k={k}"]["against_greedy"] = {
-                "difference": test.difference,
-                "ci": [test.ci_lower, test.ci_upper],
-                "p_value": test.p_value,
-                "test": test.test,
-            }
+            ours = dict(zip(ids, right[f"k={k}"], strict=True))
+            greedy_right = dict(zip(ids, right["greedy"], strict=True))
+            task[f"k={k}"]["against_greedy"] = _paired(ours, greedy_right)
+            for evals in options.against:
+                other = example_scores(Path(evals), f"{spec.name}/text")
+                task[f"k={k}"].setdefault("against", {})[evals] = _paired(ours, other)
         task["n"] = len(selection.examples)
         summary[spec.name] = task
     with atomic_path(folder / "samples.jsonl") as tmp:
@@ -167,23 +191,34 @@ def run(options: RerankOptions, backend: Any, out: str) -> dict:
     return summary
 
 
-def table(summary: dict) -> str:
-    """Markdown: accuracy [95% interval] per decoding, and k against greedy (paired)."""
-    out = ["| domain | decoding | accuracy [95% CI] | against greedy (paired) |"]
-    out.append("|---|---|---|---|")
+def _cell(test: dict | None) -> str:
+    if not test:
+        return "n/a"
+    return (
+        f"{test['difference']:+.3f} [{test['ci'][0]:+.3f}, {test['ci'][1]:+.3f}], "
+        f"p={test['p_value']:.3g}"
+    )
+
+
+def table(summary: dict, against: list[str] = ()) -> str:
+    """Markdown: accuracy [95% interval] per decoding, and each k against greedy and against
+    each eval folder (paired, on the same examples)."""
+    out = [
+        "| domain | decoding | accuracy [95% CI] | against greedy (paired) |"
+        + "".join(f" against {folder} |" for folder in against)
+    ]
+    out.append("|---|---|---|---|" + "---|" * len(against))
     for name, task in summary.items():
         for decoding, cell in task.items():
             if not isinstance(cell, dict):
                 continue
-            versus = cell.get("against_greedy")
-            paired_text = (
-                f"{versus['difference']:+.3f} [{versus['ci'][0]:+.3f}, {versus['ci'][1]:+.3f}], "
-                f"p={versus['p_value']:.3g}"
-                if versus
-                else ""
+            versus = cell.get("against", {})
+            extra = "".join(
+                f" {_cell(versus.get(f)) if 'against_greedy' in cell else ''} |" for f in against
             )
+            greedy = _cell(cell["against_greedy"]) if "against_greedy" in cell else ""
             out.append(
                 f"| {name} | {decoding} | {cell['accuracy']:.3f} "
-                f"[{cell['ci_lower']:.3f}, {cell['ci_upper']:.3f}] | {paired_text} |"
+                f"[{cell['ci_lower']:.3f}, {cell['ci_upper']:.3f}] | {greedy} |{extra}"
             )
     return "\n".join(out)

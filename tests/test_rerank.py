@@ -44,6 +44,14 @@ def test_a_run_scores_greedy_and_each_k_on_the_same_examples(tiny_model, tmp_pat
     k1 = sum(line["successes"][0] for line in lines) / 3
     assert summary["k=1"]["accuracy"] == k1
     assert main(argv) == 0  # its own folder: rewritten
+    greedy = tmp_path / "greedy"
+    run = ["metbench", "run", "--model", str(tiny_model), "--domains", "plan", "--limit", "3"]
+    run += ["--prompt", "training", "--max-tokens", "8", "--output", str(greedy)]
+    assert main(run) in (0, 1)
+    assert main([*argv, "--against", str(greedy)]) == 0
+    summary = json.loads((out / "summary.json").read_text())["results"]["plan"]
+    versus = summary["k=2"]["against"][str(greedy)]
+    assert versus["n"] == 3 and summary["k=2"]["against_greedy"]["n"] == 3
 
 
 def test_bad_options_and_foreign_folders_are_one_line(tiny_model, tmp_path, capsys):
@@ -52,11 +60,12 @@ def test_bad_options_and_foreign_folders_are_one_line(tiny_model, tmp_path, caps
     assert main([*base, "--domains", "shell"]) == 2
     assert main([*base, "--ks", "0"]) == 2
     assert main([*base, "--temperature", "0"]) == 2
+    assert main([*base, "--against", str(tmp_path)]) == 2
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep")
     assert main(["rerank", "--model", str(tiny_model), "--output", str(mine)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 4 and all(line.startswith("error:") for line in err), err
-    assert "rank" in err[0] and "notes.txt" in err[3]
+    assert len(err) == 5 and all(line.startswith("error:") for line in err), err
+    assert "rank" in err[0] and "plan-text.jsonl" in err[3] and "notes.txt" in err[4]
     assert (mine / "notes.txt").read_text() == "keep" and not out.exists()
