@@ -23,7 +23,7 @@ EMPTY = planner.Start.of({}, ["log", "stone", "coal_ore", "iron_ore"])
 
 @pytest.fixture(scope="module")
 def held_out() -> list[dict]:
-    (selection,) = plan(MetbenchOptions(domains=["plan"], limit=300))
+    (selection,) = plan(MetbenchOptions(domains=["plan"]))  # the runner's 500
     return selection.examples
 
 
@@ -46,7 +46,7 @@ def test_the_command_writes_records_that_check(tmp_path):
 
 
 def test_the_oracle_reaches_every_held_out_goal_with_nothing_inserted(held_out):
-    assert len(held_out) == 300
+    assert len(held_out) == 500
     for task in held_out:
         s = planner.score_plan(
             tuple(task["oracle_plan"]), planner.Start.of(**_start(task)), task["goal"]
