@@ -5,7 +5,7 @@
 # wrote and that ran), not a match with one oracle answer. Stages: build the embedded model
 # -> SFT warm start on the oracle's plans, 300 steps (goals of every tier, wood to iron) ->
 # 150 GRPO steps with LoRA on the planning rewards, 8 prompts x 8 completions a step; about
-# 7 minutes on 2 cores, evals included (docs/experiments/plan.md). Held-out: 500 (goal,
+# 5 minutes on 2 cores, evals included (docs/experiments/plan.md). Held-out: 500 (goal,
 # start) pairs never trained on. The token-matched control: the same command with
 # `--control sft` (into DIR/sft-control).
 output_dir: runs/plan
