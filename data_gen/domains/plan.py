@@ -39,6 +39,14 @@ ANSWER = "FINAL ANSWER: done"
 class PlanConfig(EpisodeConfig):
     """Start states are states of episodes: simulated ones (`goal`, `noise`), or real logs."""
 
+    goal: str | None = field(
+        default=None,
+        metadata={
+            "help": "the goal of the simulated episodes the start states come from (default: "
+            "varied); each task's goal is drawn from --tiers"
+        },
+    )
+
     tiers: list[str] = field(
         default_factory=lambda: list(TIERS), metadata={"help": "goal tiers: wood, stone, iron"}
     )
