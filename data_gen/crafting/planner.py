@@ -80,21 +80,12 @@ class ReachSimulator(Simulator):
             self.world.nodes[cell] = [block, NODE_SIZE]
         self.equipped = start.equipped
 
-    def _place(self, act: dict, delta: dict) -> list | str:
-        item = act["item"]
-        if item not in PLACEABLE:
-            return f"{item} cannot be placed"
-        if self.inventory.get(item, 0) < 1:
-            return f"no {item} in inventory"
-        if item in STATIONS:
-            free = [c for c in self.cells if c not in self.world.stations]
-            if not free:
-                return "no room within reach"
-            self.world.stations[free[0]] = item
-        self._add(delta, item, -1)
-        if self.equipped == item and item not in self.inventory:
-            self.equipped = "air"
-        return [{"kind": "place", "item": item, "count": 1}]
+    def place_cell(self, item: str) -> tuple[int, int] | str:
+        """A station goes to a free cell within reach other than the one in front."""
+        if item not in STATIONS:
+            return super().place_cell(item)
+        free = [c for c in self.cells if c not in self.world.stations]
+        return free[0] if free else "no room within reach"
 
 
 def _failed(events: list[dict]) -> bool:

@@ -248,16 +248,23 @@ class Simulator:
         self._add(delta, recipe.output, 1)
         return [*events, {"kind": "smelt", "item": recipe.output, "count": 1}]
 
+    def place_cell(self, item: str) -> tuple[int, int] | str:
+        """Where a placed item goes (the cell in front), or why it cannot be placed."""
+        dx, dz = facing(self.yaw)
+        pos = (self.x + dx, self.z + dz)
+        if pos in self.world.nodes or pos in self.world.stations:
+            return "the block in front is occupied"
+        return pos
+
     def _place(self, act: dict, delta: dict) -> list | str:
         item = act["item"]
         if item not in PLACEABLE:
             return f"{item} cannot be placed"
         if self.inventory.get(item, 0) < 1:
             return f"no {item} in inventory"
-        dx, dz = facing(self.yaw)
-        pos = (self.x + dx, self.z + dz)
-        if pos in self.world.nodes or pos in self.world.stations:
-            return "the block in front is occupied"
+        pos = self.place_cell(item)
+        if isinstance(pos, str):
+            return pos
         self._add(delta, item, -1)
         if item in ("crafting_table", "furnace"):
             self.world.stations[pos] = item
