@@ -140,14 +140,12 @@ def run(options: RerankOptions, backend: Any, out: str) -> dict:
     k_max = max(options.ks)
     summary: dict[str, dict] = {}
     lines = []
-    selections = plan(
-        MetbenchOptions(
-            domains=options.domains, limit=options.limit, seed=options.seed, prompt=options.prompt
-        )
+    selection_options = MetbenchOptions(
+        domains=options.domains, limit=options.limit, seed=options.seed, prompt=options.prompt
     )
-    for selection in selections:
+    for selection in plan(selection_options):
         spec = selection.domain
-        style = prompt_style(MetbenchOptions(prompt=options.prompt), spec)
+        style = prompt_style(selection_options, spec)
         scorer = spec.scorer
         prompts = [task_messages(e, spec, "text", style) for e in selection.examples]
         greedy = backend.generate(prompts)

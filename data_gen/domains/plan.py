@@ -168,11 +168,11 @@ def _scored(text: str, row: dict) -> planner.PlanScore | None:
 
 
 def _metrics(row: dict, response: object) -> dict:
-    plan = plan_lines(str(response or "")) or ()
-    s = plan_score(plan, row)
+    plan = plan_lines(str(response or ""))
+    s = plan_score(plan or (), row)
     oracle = len(row["oracle_plan"])
     return {
-        "invalid_pred": int(plan_lines(str(response or "")) is None),
+        "invalid_pred": int(plan is None),
         "successes": int(s.goal),
         "trials": 1,
         "executable": int(s.executable),
