@@ -17,6 +17,7 @@ from common.cli import OneLineParser, exit_on_signals
 from common.config import add_arguments, from_namespace
 from common.errors import ConfigError, DataError
 from data_gen.records import locate, read_records, write_records
+from evals.precision import DTYPE_HELP, DTYPES
 from rewards import catbench, metbench
 
 
@@ -101,7 +102,7 @@ def _backend_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--model-revision", default="main")
     p.add_argument("--device", default="auto", help="hf: cpu, cuda, ... (default: auto)")
-    p.add_argument("--dtype", choices=("auto", "float32", "bfloat16", "float16"), default="auto")
+    p.add_argument("--dtype", choices=DTYPES, default="auto", help=DTYPE_HELP)
     p.add_argument("--base-url", default="https://api.openai.com/v1")
     p.add_argument(
         "--api-key-env",
@@ -347,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", required=True, help="folder for summary.json and samples.jsonl")
     p.add_argument("--batch-size", type=int, default=16, help="greedy prompts per generate call")
     p.add_argument("--device", default="auto")
-    p.add_argument("--dtype", choices=("auto", "float32", "bfloat16"), default="auto")
+    p.add_argument("--dtype", choices=DTYPES, default="auto", help=DTYPE_HELP)
     add_arguments(p, RerankOptions)
     p.set_defaults(func=rerank)
     p = benches.add_parser("report", help="Markdown report and plots of run folders")

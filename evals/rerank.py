@@ -20,6 +20,7 @@ from common.files import atomic_path, own_folder, write_json
 from data_gen.domain import domains, get_domain, task_messages
 from evals.metbench_run import MetbenchOptions, base_row, plan, prompt_style
 from evals.paired import compare, example_scores
+from evals.precision import generation_options
 from rewards.metbench import through_answer_line
 from rewards.stats import wilson_interval
 
@@ -91,6 +92,7 @@ def sample(backend: Any, prompt: Any, k: int, temperature: float, seed: int) -> 
             stopping_criteria=StoppingCriteriaList([stop]),
             output_scores=True,
             return_dict_in_generate=True,
+            **generation_options(backend.device, backend.dtype),
         )
         logp = backend.model.compute_transition_scores(
             out.sequences, out.scores, normalize_logits=True

@@ -99,3 +99,30 @@ def test_one_grpo_step_changes_the_lora_weights(smollm2, tmp_path, monkeypatch):
     assert len(lora) == 30 * 7 * 2  # every linear layer of the 30 blocks, A and B
     assert any(not torch.equal(before[n], after[n]) for n in lora)
     assert all(torch.equal(before[n], after[n]) for n in before if "lora_" not in n)
+
+
+def test_bf16_greedy_tokens_agree_with_float32_on_fixed_prompts(smollm2):
+    """SmolLM2's first 16 greedy tokens in bfloat16 (static KV cache) against float32 on 8
+    shell prompts: measured equal on 8 of 8 (over 32 tokens on 11 of 16 prompts, the rest
+    parting after the answer line); the test allows one prompt to differ."""
+    from data_gen.domain import get_domain, task_messages
+    from data_gen.tasks import select_examples
+    from evals.backends.hf import HFBackend
+
+    shell = get_domain("shell")
+    records = shell.generate(shell.config(), "test", 0, 100)
+    prompts = [
+        task_messages(e, shell, "text", "zero-shot")
+        for e in select_examples(records, "shell", 8, 3)
+    ]
+    tokens = {}
+    for dtype in ("float32", "bfloat16"):
+        backend = HFBackend(
+            models.SMOLLM2, max_tokens=16, batch_size=8, stop_at_answer=False, dtype=dtype
+        )
+        assert backend.dtype == dtype
+        tokens[dtype] = [
+            backend.tokenizer(r["response"])["input_ids"] for r in backend.generate(prompts)
+        ]
+    same = sum(a == b for a, b in zip(tokens["float32"], tokens["bfloat16"], strict=True))
+    assert same >= 7, same

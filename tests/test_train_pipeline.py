@@ -141,6 +141,8 @@ def test_pipeline_evaluates_every_domain(smoke_run):
     assert (out / "final" / "adapter_model.safetensors").exists()
     # training seconds at every eval, cumulative (evals left out), and their table
     points = json.loads((out / "compute.json").read_text())["points"]
+    assert all(p["dtype"] == "float32" for p in points)  # `auto`: the embedded model is narrow
+    assert json.loads((out / "config.json").read_text())["model"]["dtype"] == "auto"
     evals = [p for p in points if p["eval"]]
     # the final adapter is the last checkpoint: its eval is copied, not rerun
     assert [p["eval"] for p in evals] == ["base", "warm-start", "checkpoint-2", "checkpoint-4"]

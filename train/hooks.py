@@ -38,7 +38,7 @@ def evaluate(
         stage = name
     else:
         stage = "control" if out_dir.name == CONTROL_DIR else "grpo"
-    ledger(out_dir).record(stage, name)
+    ledger(out_dir).record(stage, name, dtype=cfg.model.dtype)
     return summary
 
 
@@ -59,12 +59,18 @@ def _evaluate(
                     max_tokens=max_tokens,
                     batch_size=e.batch_size,
                     device=device,
+                    dtype=cfg.model.dtype,
                 )
             )
         backend[0].max_tokens = max_tokens
         return backend[0]
 
-    config = {"model": model, "adapter": adapter, "eval": dataclasses.asdict(e)}
+    config = {
+        "model": model,
+        "adapter": adapter,
+        "dtype": cfg.model.dtype,
+        "eval": dataclasses.asdict(e),
+    }
     with RunDir(folder) as rundir:
         rundir.check_config(config, resume)
         metbench_run.run(e.metbench_options(resume), make_backend, rundir)

@@ -182,7 +182,9 @@ def _finish(cfg: TrainConfig, folder: Path, last_step: int, policy: str, device:
 def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> int:
     import torch
     from accelerate import PartialState
+    from transformers import AutoConfig
 
+    from evals.precision import choose, hidden_size
     from train import stages
     from train.compute import ledger
     from train.hooks import evaluate
@@ -204,8 +206,14 @@ def run(cfg: TrainConfig, resume: bool = False, control: str | None = None) -> i
     check_lora_targets(cfg, base)
     if state.is_main_process and not (out / "config.json").exists():
         write_json(out / "config.json", asdict(cfg))
-    cfg.eval.catbench = catbench  # the run's config keeps the source as written (`auto`)
+    # the run's config keeps the sources as written (`auto`); the stages read what they mean
+    cfg.eval.catbench = catbench
     device = "cuda" if torch.cuda.is_available() else "cpu"
+    width = hidden_size(AutoConfig.from_pretrained(base, revision=cfg.model.revision))
+    precision = choose(cfg.model.dtype, device, width)
+    cfg.model.dtype = precision.dtype
+    if state.is_main_process:
+        print(f"precision: {precision.dtype} ({precision.why})", flush=True)
     pool = stages.task_pool(cfg, stages.has_chat_template(base))
 
     if cfg.eval.on_start and state.is_main_process and not _eval_done(out, "base"):

@@ -16,6 +16,7 @@ from common.files import COMPLETE, atomic_path, read_json_object, write_json
 from data_gen.domain import get_domain, reward_table, scorer_for
 from data_gen.tasks import ActionCounts
 from evals.models import processing_class
+from evals.precision import generation_options, torch_dtype
 from evals.rundir import CONTROL_DIR
 from evals.training_report import read_budget, sampled_completions
 from rewards.functions import build_rewards, completion_text, rows_from_columns, trace_score
@@ -59,8 +60,9 @@ def check_tasks(cfg: TrainConfig, pool: TaskPool) -> list[dict]:
     return [pool.task(rng, counts) for _ in range(cfg.warm_start.check_size)]
 
 
-def trainer_options(options: dict) -> dict:
-    """TRL keyword arguments of a section, with the settings every stage shares."""
+def trainer_options(options: dict, dtype: str) -> dict:
+    """TRL keyword arguments of a section, with the settings every stage shares. On a CPU,
+    bfloat16 mixed precision (autocast) follows the model's dtype, not the section's `bf16`."""
     cpu = not torch.cuda.is_available()
     shared = {
         "use_cpu": cpu,
@@ -70,7 +72,7 @@ def trainer_options(options: dict) -> dict:
         "save_strategy": "steps",
     }
     merged = {**shared, **options}
-    merged["bf16"] = bool(merged.get("bf16")) and not cpu
+    merged["bf16"] = dtype == "bfloat16" if cpu else bool(merged.get("bf16"))
     return merged
 
 
@@ -87,7 +89,7 @@ class AccuracyStop(TrainerCallback):
     Every process scores the same tasks with the same weights, so all stop at the same step."""
 
     def __init__(self, cfg: TrainConfig, pool: TaskPool, out: Path) -> None:
-        self.out = out
+        self.out, self.dtype = out, cfg.model.dtype
         w = cfg.warm_start
         self.every, self.levels, self.stop_on = w.check_every, w.stop_levels(), w.stop_on
         self.tasks = check_tasks(cfg, pool)
@@ -107,7 +109,7 @@ class AccuracyStop(TrainerCallback):
         if state.is_world_process_zero:
             each = {d: round(sum(v) / len(v), 4) for d, v in sorted(right.items())}
             point = ledger(self.out).record(
-                "warm-start", step=state.global_step, check_accuracy=each
+                "warm-start", step=state.global_step, check_accuracy=each, dtype=self.dtype
             )
             print(
                 f"warm start: step {state.global_step}, training-task accuracy"
@@ -192,7 +194,7 @@ def warm_start(
     if (final / COMPLETE).exists():
         return str(final)
     w = cfg.warm_start
-    options = trainer_options({"seed": cfg.data.seed, **w.options})
+    options = trainer_options({"seed": cfg.data.seed, **w.options}, cfg.model.dtype)
     ckpt_dir = out / "warm-start-checkpoints"
     if cfg.warm_start_order():
         options["train_sampling_strategy"] = "sequential"
@@ -305,12 +307,13 @@ def sft_control(
             "per_device_train_batch_size": budget["batch"],
             "save_steps": g["save_steps"],
             "logging_steps": g["logging_steps"],
-        }
+        },
+        cfg.model.dtype,
     )
     args = SFTConfig(
         output_dir=str(folder),
         max_steps=cfg.grpo.steps,
-        model_init_kwargs={"dtype": torch.float32 if device == "cpu" else "auto"},
+        model_init_kwargs={"dtype": torch_dtype(cfg.model.dtype)},
         **options,
     )
     if trainer_is_main():
@@ -380,16 +383,21 @@ def build_grpo_trainer(
     from trl import GRPOConfig, GRPOTrainer
 
     g = cfg.grpo
-    options = trainer_options(g.options)
+    options = trainer_options(g.options, cfg.model.dtype)
     dataset = IterableDataset.from_generator(
         stream, gen_kwargs=grpo_stream_options(cfg, pool, curriculum)
     )
     funcs, weights = build_rewards(cfg.rewards, scorer_for, reward_table())
+    generation = {
+        **generation_options(device, cfg.model.dtype),
+        **(options.pop("generation_kwargs", None) or {}),
+    }
     args = GRPOConfig(
         output_dir=str(out),
         max_steps=g.steps,
         reward_weights=weights,
-        model_init_kwargs={"dtype": torch.float32 if device == "cpu" else "auto"},
+        model_init_kwargs={"dtype": torch_dtype(cfg.model.dtype)},
+        generation_kwargs=generation or None,
         **options,
     )
     peft_config = LoraConfig(task_type="CAUSAL_LM", **cfg.lora.options)

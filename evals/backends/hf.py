@@ -9,6 +9,7 @@ from typing import Any
 from common.errors import ConfigError
 from data_gen.images import decode_png, split_images
 from evals.backends import Prompt, has_images, message_text
+from evals.precision import choose, generation_options, hidden_size, torch_dtype
 from rewards.metbench import answer_line_end, through_answer_line
 
 TEXT_MODEL_REFUSAL = (
@@ -78,12 +79,6 @@ class HFBackend:
         if device == "auto":
             device = "cuda" if torch.cuda.is_available() else "cpu"
         self.device = device
-        torch_dtype = {
-            "auto": torch.float32 if device == "cpu" else "auto",
-            "float32": torch.float32,
-            "bfloat16": torch.bfloat16,
-            "float16": torch.float16,
-        }[dtype]
         from evals.models import is_vision_config, resolve_model
 
         model = resolve_model(model)
@@ -97,7 +92,10 @@ class HFBackend:
             else:
                 self.tokenizer = AutoTokenizer.from_pretrained(model, revision=revision)
                 loader = AutoModelForCausalLM
-            self.model = loader.from_pretrained(model, revision=revision, dtype=torch_dtype)
+            self.dtype = choose(dtype, device, hidden_size(config)).dtype
+            self.model = loader.from_pretrained(
+                model, revision=revision, dtype=torch_dtype(self.dtype)
+            )
         except (OSError, ValueError) as exc:
             raise ConfigError(f"cannot load model {model!r}: {_first_line(exc)}") from None
         if needs_images and self.processor is None:
@@ -132,7 +130,8 @@ class HFBackend:
         backend.tokenizer = processing_class.tokenizer if vision else processing_class
         backend.max_tokens, backend.batch_size = max_tokens, batch_size
         backend.temperature, backend.stop_at_answer, backend.seed = 0.0, True, 0
-        backend.device = str(next(model.parameters()).device)
+        weight = next(model.parameters())
+        backend.device, backend.dtype = str(weight.device), str(weight.dtype).removeprefix("torch.")
         backend._setup()
         return backend
 
@@ -228,6 +227,7 @@ class HFBackend:
                 stopping_criteria=StoppingCriteriaList([stop]) if self.stop_at_answer else None,
                 top_p=None,
                 top_k=None,
+                **generation_options(self.device, self.dtype),
                 **kwargs,
             )
         results = []
