@@ -222,6 +222,9 @@ class WarmStartSection:
     # each step's batch holds one domain's traces (drawn by weight): a mixed batch pads every
     # trace to the longest domain's
     one_domain_batches: bool = False
+    # LoRA adapters (the `lora` section) on the base in `model.dtype` instead of every weight
+    # in float32; the adapters are merged in float32 into the saved warm-start model
+    lora: bool = False
     trl: dict[str, Any] = pass_through("trl.SFTConfig")  # noqa: RUF009
 
     def validate(self) -> None:

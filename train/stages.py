@@ -185,9 +185,11 @@ def warm_start(
     resume: bool,
     callbacks: list[TrainerCallback] | None = None,
 ) -> str:
-    """Full fine-tune on traces written step by step; returns the saved model folder.
-    `callbacks` are added to the trainer's (a benchmark's step timer)."""
+    """Supervised training on traces written step by step, every weight or (`lora`) adapters;
+    returns the saved model folder. `callbacks` are added to the trainer's (a benchmark's
+    step timer)."""
     from datasets import Dataset
+    from peft import LoraConfig
     from trl import SFTConfig, SFTTrainer
 
     final = out / "warm-start"
@@ -202,7 +204,7 @@ def warm_start(
     args = SFTConfig(
         output_dir=str(ckpt_dir),
         max_steps=w.steps,
-        model_init_kwargs={"dtype": torch.float32},
+        model_init_kwargs={"dtype": torch_dtype(cfg.model.dtype) if w.lora else torch.float32},
         **options,
     )
     tokenizer = processing_class(base)
@@ -214,17 +216,34 @@ def warm_start(
         args=args,
         train_dataset=image_columns(Dataset.from_list(rows), cfg.data),
         processing_class=tokenizer,
+        peft_config=LoraConfig(task_type="CAUSAL_LM", **cfg.lora.options) if w.lora else None,
         callbacks=callbacks,
     )
     last = checkpoints(ckpt_dir)
     trainer.train(resume_from_checkpoint=str(last[-1]) if resume and last else None)
     if trainer.accelerator.is_main_process:
         with atomic_path(final, directory=True) as tmp:
-            trainer.save_model(str(tmp))
+            if w.lora:
+                save_merged(trainer, base, tmp)
+            else:
+                trainer.save_model(str(tmp))
             tokenizer.save_pretrained(tmp)
             (tmp / COMPLETE).touch()
     trainer.accelerator.wait_for_everyone()
     return str(final)
+
+
+def save_merged(trainer, base: str, folder: Path) -> None:
+    """The trained adapters merged into a float32 copy of the base, saved as a whole model
+    (merged into bfloat16 weights, an update smaller than their rounding step would be lost)."""
+    from peft import PeftModel
+
+    adapter = folder / "adapter"
+    trainer.save_model(str(adapter))
+    model = type(trainer.model.get_base_model()).from_pretrained(base, dtype=torch.float32)
+    merged = PeftModel.from_pretrained(model, str(adapter)).merge_and_unload()
+    shutil.rmtree(adapter)
+    merged.save_pretrained(folder)
 
 
 def trainer_is_main() -> bool:
