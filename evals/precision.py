@@ -3,8 +3,8 @@
 `auto` on a GPU is the checkpoint's own type. On a CPU it is bfloat16 where the processor
 computes bfloat16 natively (x86 AVX512-BF16 or AMX, Arm BF16) and the model is wide enough for
 its matrix products to dominate, else float32: SmolLM2-135M (hidden size 576) decodes a
-batch of 16 in 52 ms a step in bfloat16 against 103 ms in float32, while the embedded default
-(hidden size 128) takes 10.1 ms against 5.8 ms (`benchmarks/bench_decode.py`).
+batch of 16 in 52-61 ms a step in bfloat16 against 103-132 ms in float32, while the embedded
+default (hidden size 128) takes 10.1 ms in bfloat16 against 9.9 ms in float32.
 Training keeps trainable weights and optimizer state in float32 (mixed precision).
 """
 
