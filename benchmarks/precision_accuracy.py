@@ -27,6 +27,7 @@ def main() -> None:
     parser.add_argument("--limit", type=int, default=120)
     parser.add_argument("--max-tokens", type=int, default=170)
     parser.add_argument("--batch-size", type=int, default=50)
+    parser.add_argument("--prompt", default="training", help="as `evals metbench run --prompt`")
     parser.add_argument("--out", required=True, help="a new folder: one eval folder per dtype")
     args = parser.parse_args()
 
@@ -38,6 +39,7 @@ def main() -> None:
         command = ["metbench", "run", "--model", args.model, "--domains", *args.domains]
         command += ["--actions", *args.actions, "--limit", str(args.limit), "--dtype", dtype]
         command += ["--max-tokens", str(args.max_tokens), "--batch-size", str(args.batch_size)]
+        command += ["--prompt", args.prompt]
         command += ["--output", str(Path(args.out) / dtype)]
         if args.adapter:
             command += ["--adapter", args.adapter]
