@@ -55,6 +55,10 @@ def test_four_examples_through_the_hf_backend(smollm2, tmp_path):
     backend = HFBackend(models.SMOLLM2, max_tokens=8)
     text = backend.prompt_text([{"role": "user", "content": "Which shell?"}])
     assert text.startswith("<|im_start|>system") and text.endswith("<|im_start|>assistant\n")
+    # a training-style prompt (plain text) is evaluated under the chat template, as trained
+    training = "shell start 1\n1. 1 swap 2\n?\n"
+    trained_on = backend.prompt_text([{"role": "user", "content": training}])
+    assert backend.prompt_text(training) == trained_on and training in trained_on
 
 
 def test_one_grpo_step_changes_the_lora_weights(smollm2, tmp_path, monkeypatch):

@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterator
 from data_gen.domain import get_domain, task_messages
 from data_gen.images import decode_png, split_images
 from data_gen.tasks import ActionCounts
+from evals.backends import as_messages
 from train.config import DataSection
 
 
@@ -83,9 +84,7 @@ class TaskPool:
         """The task's prompt as a backend takes it (images as data-URL parts)."""
         style = "training" if self.cfg.prompt == "training" else self.cfg.prompt
         prompt = task_messages(task, task["domain"], task.get("modality", "text"), style)
-        if self.chat and isinstance(prompt, str):
-            return [{"role": "user", "content": prompt}]
-        return prompt
+        return as_messages(prompt) if self.chat else prompt
 
     def _prompt_columns(self, task: dict, decoded: bool) -> dict:
         """`prompt` as TRL takes it; with image training, image placeholders in the prompt

@@ -12,6 +12,12 @@ from __future__ import annotations
 Prompt = str | list[dict]
 
 
+def as_messages(prompt: Prompt) -> list[dict]:
+    """A prompt as chat messages: a plain string (the training style) is the user's message,
+    as the trainer sends it to a model with a chat template and the hf backend evaluates it."""
+    return [{"role": "user", "content": prompt}] if isinstance(prompt, str) else prompt
+
+
 def message_text(messages: Prompt) -> str:
     """Plain text of a prompt: the string itself, or the text parts of its messages."""
     if isinstance(messages, str):

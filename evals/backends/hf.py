@@ -8,7 +8,7 @@ from typing import Any
 
 from common.errors import ConfigError
 from data_gen.images import decode_png, split_images
-from evals.backends import Prompt, has_images, message_text
+from evals.backends import Prompt, as_messages, has_images, message_text
 from evals.precision import choose, generation_options, hidden_size, torch_dtype
 from rewards.metbench import answer_line_end, through_answer_line
 
@@ -136,13 +136,14 @@ class HFBackend:
         return backend
 
     def prompt_text(self, prompt: Prompt) -> str:
-        """Chat-templated text when the tokenizer has a template, else the raw text. For a
+        """Chat-templated text when the tokenizer has a template, else the raw text; a text
+        prompt (the training style) is the user's message, as the trainer sends it. For a
         vision-language model, the processor's template, with its image placeholders."""
         if self.processor is not None and not isinstance(prompt, str):
             return self._vision_text(split_images(prompt)[0])
-        if isinstance(prompt, str) or not getattr(self.tokenizer, "chat_template", None):
+        if not getattr(self.tokenizer, "chat_template", None):
             return message_text(prompt)
-        messages = [{"role": m["role"], "content": message_text([m])} for m in prompt]
+        messages = [{"role": m["role"], "content": message_text([m])} for m in as_messages(prompt)]
         return self.tokenizer.apply_chat_template(
             messages, add_generation_prompt=True, tokenize=False
         )
