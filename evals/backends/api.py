@@ -17,7 +17,7 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from common.errors import ConfigError
-from evals.backends import Prompt
+from evals.backends import Prompt, as_messages
 
 ABORT_STATUS = (400, 401, 402, 403, 404)  # not worth retrying: stop the run
 
@@ -100,10 +100,9 @@ class APIBackend:
         self.stop = threading.Event()
 
     def _body(self, prompt: Prompt) -> bytes:
-        messages = [{"role": "user", "content": prompt}] if isinstance(prompt, str) else prompt
         body: dict[str, Any] = {
             "model": self.model,
-            "messages": messages,
+            "messages": as_messages(prompt),
             self.token_parameter: self.max_tokens,
         }
         if self.temperature != "omit":
