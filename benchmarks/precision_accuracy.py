@@ -15,7 +15,7 @@ import json
 import time
 from pathlib import Path
 
-DTYPES = ("float32", "bfloat16")
+COMPARED = ("float32", "bfloat16")
 
 
 def main() -> None:
@@ -35,7 +35,7 @@ def main() -> None:
     from evals.paired import cell, compare_evals
 
     seconds = {}
-    for dtype in DTYPES:
+    for dtype in COMPARED:
         command = ["metbench", "run", "--model", args.model, "--domains", *args.domains]
         command += ["--actions", *args.actions, "--limit", str(args.limit), "--dtype", dtype]
         command += ["--max-tokens", str(args.max_tokens), "--batch-size", str(args.batch_size)]
@@ -47,15 +47,15 @@ def main() -> None:
         if evals_main(command) != 0:
             raise SystemExit(f"the {dtype} eval failed")
         seconds[dtype] = time.perf_counter() - start
-    folders = {d: Path(args.out) / d for d in DTYPES}
-    summaries = {d: json.loads((folders[d] / "summary.json").read_text()) for d in DTYPES}
+    folders = {d: Path(args.out) / d for d in COMPARED}
+    summaries = {d: json.loads((folders[d] / "summary.json").read_text()) for d in COMPARED}
     print(f"model {args.model}: eval wall time", end="")
-    print("".join(f", {d} {seconds[d]:.0f} s" for d in DTYPES), end="")
+    print("".join(f", {d} {seconds[d]:.0f} s" for d in COMPARED), end="")
     print(f" ({seconds['float32'] / seconds['bfloat16']:.2f}x)")
     for key in summaries["float32"]:
         if "accuracy" not in summaries["float32"][key]:
             continue
-        accuracy = "  ".join(f"{d} {summaries[d][key]['accuracy']:.3f}" for d in DTYPES)
+        accuracy = "  ".join(f"{d} {summaries[d][key]['accuracy']:.3f}" for d in COMPARED)
         verdict = cell(compare_evals(folders["bfloat16"], folders["float32"], key))
         print(f"{key}: {accuracy}; bfloat16 vs float32 {verdict}")
 
