@@ -181,21 +181,45 @@ def test_log_questions_write_parquet_and_dataset_output(tmp_path, suffix):
         )
 
 
-def test_the_next_state_trace_names_the_change_and_the_matching_candidate():
+def test_the_trace_copies_the_number_that_follows_the_true_change_in_the_prompt():
     spec = get_domain("minecraft")
     rows = [spec.cut(r) for r in spec.generate(spec.config(), "test", 0, 40)]
     assert {"Craft", "Walk", "Mine"} <= {r["action"].split()[0] for r in rows}
     for row in rows:
+        k = row["target"]
+        before = json.loads(row["initial_state"])
+        moved = change(before, json.loads(row["candidate_states"][k - 1]))
+        prompt = task_messages(row, spec, "text", "training")
+        assert f"\n{moved} => {k}\n" in prompt  # the key, then its number
+        moved_states = [c for c in row["candidate_states"] if c != row["initial_state"]]
+        assert not any(c in prompt for c in moved_states)  # candidates as changes
         trace = spec.write_trace(row)
-        moved, state, answer = trace.splitlines()
-        assert moved.startswith("change: ")
-        assert state == f"next: {row['candidate_states'][row['target'] - 1]}"
-        assert answer == f"FINAL ANSWER: {row['target']}"
+        assert trace == f"change: {moved} => {k}\nFINAL ANSWER: {k}"
         assert spec.scorer.trace(trace, row) == 1.0
-        assert spec.scorer.trace(trace.replace(state, "next: {}"), row) == 0.5
-        wrong = row["candidate_states"][row["target"] % 4]  # another candidate
-        assert spec.scorer.trace(trace.replace(state, f"next: {wrong}"), row) == 0.5
+        other = k % 4 + 1
+        assert spec.scorer.trace(trace.replace(f"=> {k}", f"=> {other}", 1), row) == 0.5
+        assert spec.scorer.trace(trace.replace(moved, "nothing at all"), row) == 0.5
+        assert spec.scorer.trace(f"FINAL ANSWER: {k}", row) == 0.0
     before = {"inventory": {"log": 1, "planks": 2}, "position": [0, 64, 0], "yaw": 0.0}
     after = {"inventory": {"planks": 6}, "position": [0, 64, 1], "yaw": 0.0}
     assert change(before, after) == "log -1, planks +4, position [0,64,1]"
     assert change(before, before) == "nothing"
+    assert change({"health": 20}, {"health": 19}) == "health 19"  # a field of a foreign row
+
+
+def test_candidates_that_read_the_same_as_changes_are_written_whole():
+    start = {"inventory": {"log": 1}}
+    states = [{"inventory": {"log": 1, "stick": 0}}, {"inventory": {"log": 1}}]  # no change
+    states += [{"inventory": {"log": 2}}, {"inventory": {"log": 3}}]
+    row = {
+        "initial_state": json.dumps(start),
+        "action": "Wait",
+        "candidate_states": [json.dumps(s) for s in states],
+        "target": 2,
+    }
+    prompt = MINECRAFT.training_prompt(row)
+    assert f"{row['candidate_states'][1]} => 2" in prompt
+    assert (
+        MINECRAFT.write_trace(row) == f"change: {row['candidate_states'][1]} => 2\nFINAL ANSWER: 2"
+    )
+    assert MINECRAFT.scorer.trace(MINECRAFT.write_trace(row), row) == 1.0

@@ -21,7 +21,7 @@ from data_gen.crafting.episodes import EpisodeConfig
 from data_gen.crafting.logs import load_log, log_paths
 from data_gen.domain import Domain
 from data_gen.domains.minecraft import questions, trace
-from data_gen.prompts import image_part, numbered_prompt
+from data_gen.prompts import image_part
 from data_gen.records import fingerprint, record_int, write_records
 from rewards.scorers import choice_scorer
 
@@ -157,9 +157,10 @@ class MinecraftDomain(Domain):
         return [{"role": "user", "content": parts}]
 
     def training_prompt(self, example: dict) -> str:
-        """One action, then the numbered candidate next states."""
-        head = f"{example['initial_state']}\naction {example['action']}"
-        return numbered_prompt(NAME, head, example["candidate_states"])
+        """The start state and the action, then each candidate as its change against the
+        start followed by its number (`trace.candidate_lines`)."""
+        head = f"{NAME} start {example['initial_state']}\naction {example['action']}"
+        return "\n".join([head, *trace.candidate_lines(example), "?"]) + "\n"
 
     def write_trace(self, task: dict) -> str:
         return trace.write_trace(task)

@@ -1,50 +1,74 @@
-"""The Minecraft next-state trace: what the action changes (the items it consumes and
-produces, and the position, heading or held item it moves), the state it leads to, then the
-candidate that matches:
+"""The Minecraft next-state trace, laid out for a lookup by content. The training prompt
+writes each candidate as its change against the start state, followed by its number
+(`crafting_table +1, planks -4 => 1`); the trace writes the change the action makes and
+copies the number that follows the same change in the prompt:
 
-    change: crafting_table +1, planks -4
-    next: {"equipped":"wooden_pickaxe","inventory":{"crafting_table":1,...},...}
+    change: crafting_table +1, planks -4 => 1
     FINAL ANSWER: 1
 
-The change is the simulator's: the difference between the start state and the true next
-state, so it is written the same way for simulated rows and for rows read from a file."""
+The number comes right after the text it is found by, so the model fetches the token after
+a match instead of looking back to a label before it. The change is the simulator's: the
+difference between the start state and the true next state, written the same way for
+simulated rows and for rows read from a file."""
 
 from __future__ import annotations
 
 import json
 
-MOVED = ("position", "yaw", "equipped")  # state fields besides the inventory
+MOVED = ("position", "yaw", "equipped")  # state fields besides the inventory, in this order
+ARROW = " => "
 
 
 def change(before: dict, after: dict) -> str:
     """Inventory counts that differ (`item +n` / `item -n`, by name), then each other field
-    that differs with its new value; `nothing` when the action changed nothing."""
+    that differs with its new value (position, yaw, equipped, then any other by name);
+    `nothing` when the action changed nothing."""
     held, now = before.get("inventory") or {}, after.get("inventory") or {}
     parts = [
         f"{item} {now.get(item, 0) - held.get(item, 0):+d}"
         for item in sorted(set(held) | set(now))
         if now.get(item, 0) != held.get(item, 0)
     ]
+    others = sorted((set(before) | set(after)) - {"inventory", *MOVED})
     parts += [
         f"{key} {json.dumps(after.get(key), separators=(',', ':'))}"
-        for key in MOVED
+        for key in (*MOVED, *others)
         if before.get(key) != after.get(key)
     ]
     return ", ".join(parts) or "nothing"
 
 
-def _lines(row: dict) -> list[str]:
-    after = row["candidate_states"][int(row["target"]) - 1]
-    moved = change(json.loads(row["initial_state"]), json.loads(after))
-    return [f"change: {moved}", f"next: {after}"]
+def keys(row: dict) -> list[str]:
+    """Each candidate as the prompt writes it: its change against the start state, or, where
+    two candidates would read the same that way, its whole state."""
+    before = json.loads(row["initial_state"])
+    changes = [change(before, json.loads(state)) for state in row["candidate_states"]]
+    if len(set(changes)) == len(changes):
+        return changes
+    return list(row["candidate_states"])
+
+
+def candidate_lines(row: dict) -> list[str]:
+    """The prompt's candidate lines: the key, then the number it answers to."""
+    return [f"{key}{ARROW}{k}" for k, key in enumerate(keys(row), start=1)]
 
 
 def write_trace(task: dict) -> str:
-    return "\n".join([*_lines(task), f"FINAL ANSWER: {task['target']}"])
+    k = int(task["target"])
+    return f"change: {keys(task)[k - 1]}{ARROW}{k}\nFINAL ANSWER: {k}"
 
 
 def check_trace(text: str, row: dict) -> float:
-    """The share of the two trace lines written exactly (each on a line of its own)."""
-    written = {line.strip() for line in text.splitlines()}
-    expected = _lines(row)
-    return sum(line in written for line in expected) / len(expected)
+    """The share of the trace line's two parts written right, on its best `change:` line:
+    the change, and the number after it."""
+    k = int(row["target"])
+    want = f"change: {keys(row)[k - 1]}"
+    best = 0.0
+    for line in text.splitlines():
+        line = line.strip()
+        if not line.startswith("change: "):
+            continue
+        key, _, label = line.partition(ARROW.strip())
+        score = (key.strip() == want) + (label.strip() == str(k))
+        best = max(best, score / 2)
+    return best
