@@ -5,6 +5,7 @@ import random
 import pytest
 
 from data_gen.domain import domains, scorer_for
+from data_gen.domains.minecraft.trace import candidate_lines
 from data_gen.tasks import ActionCounts
 from evals.metbench_run import held_out_fingerprints
 from rewards.functions import reward_func
@@ -37,7 +38,7 @@ def test_pool_mixes_minecraft_with_shell_and_rewards_score_both():
         assert right == [1.0] and wrong == [0.0]
         if task["domain"] == "minecraft":
             assert "Choice" not in row["prompt"] and task["action"] in row["prompt"]
-            assert all(c in row["prompt"] for c in task["candidate_states"])
+            assert all(line in row["prompt"] for line in candidate_lines(task))
     assert len(held) == 40
 
 
