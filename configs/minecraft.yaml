@@ -1,0 +1,24 @@
+# Minecraft next-state questions (4-way) alone, on the embedded default: the quickstart's
+# recipe with Minecraft's tasks instead of the shell game's.
+#   python -m train --config configs/minecraft.yaml
+# The training prompt writes each candidate as its change against the start state followed by
+# its number; the trace writes the change the action makes and copies that number. Stages:
+# build the embedded model (its tokenizer trained on Minecraft's formats) -> SFT warm start,
+# stopped once 80% of 128 fixed training tasks are right with their trace -> GRPO with LoRA.
+# Base, warm start and every checkpoint are judged on 500 held-out Minecraft tasks.
+base: quickstart.yaml
+output_dir: runs/minecraft
+data:
+  tasks: [{domain: minecraft}]
+warm_start:
+  steps: 1000
+  first_steps: 0
+  stop_accuracy: 0.8
+  stop_on: trace
+grpo:
+  max_completion_length: 64  # a Minecraft trace is about 20 tokens
+eval:
+  domains: [minecraft]
+  sweep: []
+  max_tokens: 64
+  catbench: null
