@@ -85,11 +85,16 @@ def numbered_image_prompt(name: str, initial: object, images: Sequence[bytes]) -
     return [{"role": "user", "content": parts}]
 
 
+def compact_prompt(name: str, initial: object, lines: Sequence[str], last: str = "?") -> str:
+    """Compact prompt for small models trained from scratch: the start, one line each, then
+    the question line."""
+    return "\n".join([f"{name} start {initial}", *lines, last]) + "\n"
+
+
 def numbered_prompt(name: str, initial: object, lines: Sequence[str], last: str = "?") -> str:
-    """Compact prompt for small models trained from scratch: numbered lines, one per action.
+    """The compact prompt with numbered lines, one per action.
 
     The numbers make every line unique, so a model writing a step-by-step trace can find
     action k by its number instead of counting lines among many identical ones."""
-    out = [f"{name} start {initial}"]
-    out += [f"{k}. {line}" for k, line in enumerate(lines, start=1)]
-    return "\n".join([*out, last]) + "\n"
+    numbered = [f"{k}. {line}" for k, line in enumerate(lines, start=1)]
+    return compact_prompt(name, initial, numbered, last)

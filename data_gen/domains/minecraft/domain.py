@@ -21,7 +21,7 @@ from data_gen.crafting.episodes import EpisodeConfig
 from data_gen.crafting.logs import load_log, log_paths
 from data_gen.domain import Domain
 from data_gen.domains.minecraft import questions, trace
-from data_gen.prompts import image_part
+from data_gen.prompts import compact_prompt, image_part
 from data_gen.records import fingerprint, record_int, write_records
 from rewards.scorers import choice_scorer
 
@@ -159,8 +159,8 @@ class MinecraftDomain(Domain):
     def training_prompt(self, example: dict) -> str:
         """The start state and the action, then each candidate as its change against the
         start followed by its number (`trace.candidate_lines`)."""
-        head = f"{NAME} start {example['initial_state']}\naction {example['action']}"
-        return "\n".join([head, *trace.candidate_lines(example), "?"]) + "\n"
+        head = f"{example['initial_state']}\naction {example['action']}"
+        return compact_prompt(NAME, head, trace.candidate_lines(example))
 
     def write_trace(self, task: dict) -> str:
         return trace.write_trace(task)
