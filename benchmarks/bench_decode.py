@@ -51,6 +51,7 @@ def main() -> None:
     from data_gen.domains.shell import DOMAIN as SHELL
     from data_gen.domains.shell import ShellConfig
     from data_gen.tasks import select_examples
+    from evals.backends import chat_text
     from evals.models import resolve_model
 
     path = resolve_model(args.model)
@@ -58,12 +59,7 @@ def main() -> None:
     tok.padding_side = "left"
     shell = get_domain("shell")
     examples = select_examples(SHELL.generate(ShellConfig(), "test", 0, 400), "shell", 64, 10)
-    texts = [
-        tok.apply_chat_template(
-            task_messages(e, shell, "text", "zero-shot"), add_generation_prompt=True, tokenize=False
-        )
-        for e in examples
-    ]
+    texts = [chat_text(tok, task_messages(e, shell, "text", "zero-shot")) for e in examples]
     flops, read = machine()
     print(
         f"machine: {torch.get_num_threads()} threads, matmul float32 "

@@ -14,7 +14,7 @@ import statistics
 
 from data_gen.domain import domains, task_messages
 from data_gen.tasks import select_examples
-from evals.backends import as_messages
+from evals.backends import chat_text
 
 
 def main() -> None:
@@ -39,11 +39,7 @@ def main() -> None:
         tasks = select_examples(records, spec, args.n, actions)
         prompts, traces = [], []
         for task in tasks:
-            prompt = task_messages(task, spec, "text", "training")
-            if tok.chat_template:
-                prompt = tok.apply_chat_template(
-                    as_messages(prompt), add_generation_prompt=True, tokenize=False
-                )
+            prompt = chat_text(tok, task_messages(task, spec, "text", "training"))
             prompts.append(len(tok(prompt)["input_ids"]))
             traces.append(len(tok(spec.write_trace(task))["input_ids"]))
         print(

@@ -9,6 +9,8 @@ module holds the prompt shapes both read.
 
 from __future__ import annotations
 
+from typing import Any
+
 Prompt = str | list[dict]
 
 
@@ -30,6 +32,15 @@ def message_text(messages: Prompt) -> str:
         else:
             parts.extend(p["text"] for p in content if p.get("type") == "text")
     return "".join(parts)
+
+
+def chat_text(tokenizer: Any, prompt: Prompt) -> str:
+    """A text prompt as a model reads it: under the tokenizer's chat template, the assistant's
+    turn opened, when it has one (a plain string is the user's message), else the raw text."""
+    if not getattr(tokenizer, "chat_template", None):
+        return message_text(prompt)
+    messages = [{"role": m["role"], "content": message_text([m])} for m in as_messages(prompt)]
+    return tokenizer.apply_chat_template(messages, add_generation_prompt=True, tokenize=False)
 
 
 def has_images(messages: Prompt) -> bool:

@@ -8,7 +8,7 @@ from typing import Any
 
 from common.errors import ConfigError
 from data_gen.images import decode_png, split_images
-from evals.backends import Prompt, as_messages, has_images, message_text
+from evals.backends import Prompt, chat_text, has_images
 from evals.precision import choose, generation_options, hidden_size, torch_dtype
 from rewards.metbench import answer_line_end, through_answer_line
 
@@ -141,12 +141,7 @@ class HFBackend:
         vision-language model, the processor's template, with its image placeholders."""
         if self.processor is not None and not isinstance(prompt, str):
             return self._vision_text(split_images(prompt)[0])
-        if not getattr(self.tokenizer, "chat_template", None):
-            return message_text(prompt)
-        messages = [{"role": m["role"], "content": message_text([m])} for m in as_messages(prompt)]
-        return self.tokenizer.apply_chat_template(
-            messages, add_generation_prompt=True, tokenize=False
-        )
+        return chat_text(self.tokenizer, prompt)
 
     def _vision_text(self, messages: list[dict]) -> str:
         return self.processor.apply_chat_template(
