@@ -153,6 +153,41 @@ def test_the_training_prompt_tokenizes_the_same_alone_and_before_its_answer(name
         assert joined[: len(alone)] == alone
 
 
+@pytest.fixture(scope="module")
+def whole_numbers_tokenizer():
+    from train.default_model import build_tokenizer
+
+    return build_tokenizer(512, NAMES, whole_numbers=True)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_with_whole_numbers_too_the_prompt_tokenizes_the_same_before_its_answer(
+    name, whole_numbers_tokenizer
+):
+    spec = get_domain(name)
+    for task in _tasks(spec, n=5):
+        prompt = task_messages(task, spec, "text", "training")
+        alone = whole_numbers_tokenizer(prompt)["input_ids"]
+        joined = whole_numbers_tokenizer(prompt + spec.write_trace(task))["input_ids"]
+        assert joined[: len(alone)] == alone
+
+
+def test_whole_numbers_make_line_10_one_token_apart_from_line_1(whole_numbers_tokenizer):
+    from train.default_model import build_tokenizer
+
+    line = "10. 1 swap 3: 2 > 1\n"
+    digits = build_tokenizer(512, ["shell"])
+    for tokenizer, start in ((digits, ["1", "0", "."]), (whole_numbers_tokenizer, ["10", "."])):
+        ids = tokenizer(line)["input_ids"]
+        assert tokenizer.convert_ids_to_tokens(ids)[: len(start)] == start
+        assert tokenizer.decode(ids) == line
+    # the space before a digit stays its own token: "3" is one token after a space or not
+    pieces = whole_numbers_tokenizer.convert_ids_to_tokens(
+        whole_numbers_tokenizer(" 3")["input_ids"]
+    )
+    assert pieces == ["Ġ", "3"]
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_the_no_tracking_baseline_answers_the_start_state(name):
     spec = get_domain(name)

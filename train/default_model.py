@@ -18,6 +18,10 @@ class TinyModelConfig:
     heads: int = field(default=4, metadata={"help": "attention heads"})
     intermediate_size: int = field(default=384, metadata={"help": "MLP width"})
     vocab_size: int = field(default=1024, metadata={"help": "BPE vocabulary size (at most)"})
+    whole_numbers: bool = field(
+        default=False,
+        metadata={"help": "a number is one piece, which BPE may merge (`10` one token)"},
+    )
     max_positions: int = field(default=4096, metadata={"help": "context length"})
     seed: Seed = field(default=0, metadata={"help": "initialisation seed"})
     # A vision-language model instead: a SigLIP-style encoder, trained from scratch like the
@@ -75,20 +79,22 @@ VLM_CHAT_TEMPLATE = (
 )
 
 
-def build_tokenizer(vocab_size: int, names: Sequence[str]):
+def build_tokenizer(vocab_size: int, names: Sequence[str], whole_numbers: bool = False):
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
     from transformers import PreTrainedTokenizerFast
 
     tok = Tokenizer(models.BPE())
     # Digits split out one by one, so "2" is the same token after a space or not: shell positions,
-    # swap labels, FEN digits and squares all read alike.
+    # swap labels, FEN digits and squares all read alike. With `whole_numbers` a run of digits
+    # is one piece (still apart from the space before it), so BPE may learn the frequent ones
+    # as single tokens: line 10's number is then one key, not `1` (line 1's key) then `0`.
     # Newlines are single tokens too: a prompt ending in a blank line ("...\n\n", as
     # CaT-Bench's does) then tokenizes the same alone and followed by its answer, so the
     # token the model answers after in training is the one it sees at test time.
     tok.pre_tokenizer = pre_tokenizers.Sequence(
         [
             pre_tokenizers.Split("\n", behavior="isolated"),
-            pre_tokenizers.Digits(individual_digits=True),
+            pre_tokenizers.Digits(individual_digits=not whole_numbers),
             pre_tokenizers.ByteLevel(add_prefix_space=False),
         ]
     )
@@ -119,7 +125,7 @@ def build_default_model(
     config = config or TinyModelConfig()
     config.validate()
     out = Path(out_dir)
-    tokenizer = build_tokenizer(config.vocab_size, domains)
+    tokenizer = build_tokenizer(config.vocab_size, domains, config.whole_numbers)
     if config.vision:
         tokenizer.add_special_tokens({"additional_special_tokens": [IMAGE]})
     torch.manual_seed(config.seed)
