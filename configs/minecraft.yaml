@@ -8,6 +8,7 @@
 # Base, warm start and every checkpoint are judged on 500 held-out Minecraft tasks.
 base: quickstart.yaml
 output_dir: runs/minecraft
+model: {embedded: {whole_numbers: false}}  # as measured (docs/experiments/minecraft.md)
 data:
   tasks: [{domain: minecraft}]
 warm_start:
@@ -15,8 +16,10 @@ warm_start:
   first_steps: 0
   stop_accuracy: 0.8
   stop_on: trace
+  check_every: 25
 grpo:
   max_completion_length: 64  # a Minecraft trace is about 20 tokens
+  actions: "10"
 eval:
   domains: [minecraft]
   sweep: []

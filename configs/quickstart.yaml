@@ -1,14 +1,15 @@
 # The main job on the embedded default model, sized for 2 CPU cores (`make quickstart`):
 #   python -m train --config configs/quickstart.yaml
 # The domains the embedded model learns within the budget: today the shell game (the others
-# train together in all-domains.yaml). Stages: build the embedded model -> SFT warm start on
-# state traces, 300 steps on 1..3 actions, then 1..10, stopped once half of 128 fixed training
-# tasks at 10 actions are right -> GRPO with LoRA on 10 actions. Base, warm start and every
-# checkpoint are judged on held-out test examples at 10 actions, a length sweep (5 and 20)
-# and a balanced CaT-Bench subset. The compute-matched control: the same command with
-# `--control sft` (into DIR/sft-control).
+# train together in all-domains.yaml). Stages: build the embedded model (its tokenizer keeps
+# numbers whole, so every line number up to 30 is one token) -> SFT warm start on state
+# traces, 300 steps on 1..3 actions, then 1..10, stopped once 90% of 128 fixed training tasks
+# at 10 actions are written with every trace line right -> GRPO with LoRA on 1..10 actions.
+# Base, warm start and every checkpoint are judged on held-out test examples at 10 actions, a
+# length sweep (5 and 20) and a balanced CaT-Bench subset. The compute-matched control: the
+# same command with `--control sft` (into DIR/sft-control).
 output_dir: runs/quickstart
-model: {name: embedded}
+model: {name: embedded, embedded: {whole_numbers: true}}  # line 10's number is one token
 data:
   tasks: [{domain: shell}]
   records: 20000
@@ -19,8 +20,9 @@ warm_start:
   per_device_train_batch_size: 32
   learning_rate: 0.001
   actions: "1..10"
-  stop_accuracy: 0.5
-  check_every: 25
+  stop_accuracy: 0.9
+  stop_on: trace
+  check_every: 50
   check_size: 128
   check_actions: 10
 grpo:
@@ -32,7 +34,7 @@ grpo:
   temperature: 1.0
   num_iterations: 2
   save_steps: 20
-  actions: "10"
+  actions: "1..10"  # on 10 swaps alone GRPO loses 5-swap accuracy (docs: shell-lengths.md)
 lora: {r: 16, lora_alpha: 32, target_modules: all-linear}
 curriculum: {enabled: false}
 rewards:
@@ -46,6 +48,6 @@ eval:
   sweep: [5, 20]
   limit: 500
   sweep_limit: 100
-  max_tokens: 160
+  max_tokens: 300  # each task gets at least 1.25x its longest oracle trace
   batch_size: 64
   catbench: {questions: auto, setting: A, subset: 200}
