@@ -20,6 +20,7 @@ warm_start:
 grpo:
   max_completion_length: 64  # a Minecraft trace is about 20 tokens
   actions: "10"
+  beta: 0.0
 eval:
   domains: [minecraft]
   sweep: []

@@ -4,7 +4,8 @@
 # train together in all-domains.yaml). Stages: build the embedded model (its tokenizer keeps
 # numbers whole, so every line number up to 30 is one token) -> SFT warm start on state
 # traces, 300 steps on 1..3 actions, then 1..10, stopped once 90% of 128 fixed training tasks
-# at 10 actions are written with every trace line right -> GRPO with LoRA on 1..10 actions.
+# at 10 actions are written with every trace line right -> GRPO with LoRA on 1..10 actions,
+# held near the warm start by a KL penalty.
 # Base, warm start and every checkpoint are judged on held-out test examples at 10 actions, a
 # length sweep (5 and 20) and a balanced CaT-Bench subset. The compute-matched control: the
 # same command with `--control sft` (into DIR/sft-control).
@@ -28,6 +29,7 @@ warm_start:
 grpo:
   steps: 60
   learning_rate: 0.0003
+  beta: 0.04  # KL towards the warm start: GRPO no worse than it (docs: shell-lengths.md)
   per_device_train_batch_size: 64
   num_generations: 8
   max_completion_length: 160  # a shell trace at 10 swaps is 146 tokens
