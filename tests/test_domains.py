@@ -144,8 +144,12 @@ def test_the_training_prompt_tokenizes_the_same_alone_and_before_its_answer(name
     answers after the same tokens in training (prompt + trace) as at test time (prompt)."""
     from transformers import AutoTokenizer
 
-    tokenizer = AutoTokenizer.from_pretrained(tiny_model)
-    spec = get_domain(name)
+    _assert_prompt_tokens_kept_before_the_trace(
+        AutoTokenizer.from_pretrained(tiny_model), get_domain(name)
+    )
+
+
+def _assert_prompt_tokens_kept_before_the_trace(tokenizer, spec) -> None:
     for task in _tasks(spec, n=5):
         prompt = task_messages(task, spec, "text", "training")
         alone = tokenizer(prompt)["input_ids"]
@@ -164,12 +168,7 @@ def whole_numbers_tokenizer():
 def test_with_whole_numbers_too_the_prompt_tokenizes_the_same_before_its_answer(
     name, whole_numbers_tokenizer
 ):
-    spec = get_domain(name)
-    for task in _tasks(spec, n=5):
-        prompt = task_messages(task, spec, "text", "training")
-        alone = whole_numbers_tokenizer(prompt)["input_ids"]
-        joined = whole_numbers_tokenizer(prompt + spec.write_trace(task))["input_ids"]
-        assert joined[: len(alone)] == alone
+    _assert_prompt_tokens_kept_before_the_trace(whole_numbers_tokenizer, get_domain(name))
 
 
 def test_whole_numbers_make_line_10_one_token_apart_from_line_1(whole_numbers_tokenizer):
