@@ -202,9 +202,25 @@ def test_the_trace_copies_the_number_that_follows_the_true_change_in_the_prompt(
         assert spec.scorer.trace(f"FINAL ANSWER: {k}", row) == 0.0
     before = {"inventory": {"log": 1, "planks": 2}, "position": [0, 64, 0], "yaw": 0.0}
     after = {"inventory": {"planks": 6}, "position": [0, 64, 1], "yaw": 0.0}
-    assert change(before, after) == "log -1, planks +4, position [0,64,1]"
+    assert change(before, after) == "log -1, planks +4, position +0,+0,+1"
     assert change(before, before) == "nothing"
     assert change({"health": 20}, {"health": 19}) == "health 19"  # a field of a foreign row
+    # a recorded position moves by fractions; one that is not a list of numbers is written whole
+    assert change({"position": [1.5, 64, 2.25]}, {"position": [1.25, 64, 2.25]}) == (
+        "position -0.25,+0,+0"
+    )
+    assert change({"position": None}, {"position": [1, 2, 3]}) == "position [1,2,3]"
+
+
+def test_a_walk_is_written_as_the_offset_its_own_number_gives():
+    walks = [r for r in metbench_generate("test", 0, 300) if r["action"].startswith("Walk")]
+    assert len(walks) > 20
+    for row in walks:
+        before = json.loads(row["initial_state"])
+        after = json.loads(row["candidate_states"][row["correct_choice"] - 1])
+        blocks = int(row["action"].split()[2])
+        dx, dz = facing(before["yaw"] + OFFSETS[row["action"].split()[1]])
+        assert change(before, after) == f"position {dx * blocks:+d},+0,{dz * blocks:+d}"
 
 
 def test_candidates_that_read_the_same_as_changes_are_written_whole():

@@ -9,7 +9,9 @@ copies the number that follows the same change in the prompt:
 The number comes right after the text it is found by, so the model fetches the token after
 a match instead of looking back to a label before it. The change is the simulator's: the
 difference between the start state and the true next state, written the same way for
-simulated rows and for rows read from a file."""
+simulated rows and for rows read from a file. A move is written as its offset on each axis
+(`position +0,+0,+7` after walking 7 blocks south), which the action's own number gives,
+instead of the new coordinates, which would need the start's added to it."""
 
 from __future__ import annotations
 
@@ -21,8 +23,8 @@ ARROW = " => "
 
 def change(before: dict, after: dict) -> str:
     """Inventory counts that differ (`item +n` / `item -n`, by name), then each other field
-    that differs with its new value (position, yaw, equipped, then any other by name);
-    `nothing` when the action changed nothing."""
+    that differs with its new value (position as its offset, yaw, equipped, then any other
+    by name); `nothing` when the action changed nothing."""
     held, now = before.get("inventory") or {}, after.get("inventory") or {}
     parts = [
         f"{item} {now.get(item, 0) - held.get(item, 0):+d}"
@@ -31,11 +33,26 @@ def change(before: dict, after: dict) -> str:
     ]
     others = sorted((set(before) | set(after)) - {"inventory", *MOVED})
     parts += [
-        f"{key} {json.dumps(after.get(key), separators=(',', ':'))}"
+        _field(key, before.get(key), after.get(key))
         for key in (*MOVED, *others)
         if before.get(key) != after.get(key)
     ]
     return ", ".join(parts) or "nothing"
+
+
+def _field(key: str, before: object, after: object) -> str:
+    """A changed field and its new value; a position's as its offset on each axis
+    (`position +0,+0,+7`) where both are lists of numbers of one length."""
+    if key == "position" and _numbers(before) and _numbers(after) and len(before) == len(after):
+        offsets = (b - a + 0.0 for a, b in zip(before, after, strict=True))
+        return "position " + ",".join(f"{d:+g}" for d in offsets)
+    return f"{key} {json.dumps(after, separators=(',', ':'))}"
+
+
+def _numbers(value: object) -> bool:
+    return isinstance(value, list) and all(
+        isinstance(x, int | float) and not isinstance(x, bool) for x in value
+    )
 
 
 def keys(row: dict) -> list[str]:
