@@ -2,9 +2,10 @@
 # recipe with Minecraft's tasks instead of the shell game's.
 #   python -m train --config configs/minecraft.yaml
 # The training prompt writes each candidate as its change against the start state followed by
-# its number; the trace writes the change the action makes and copies that number. Stages:
-# build the embedded model (its tokenizer trained on Minecraft's formats) -> SFT warm start,
-# stopped once 80% of 128 fixed training tasks are right with their trace -> GRPO with LoRA.
+# its number (a move as its offset per axis); the trace writes the change the action makes and
+# copies that number. Stages: build the embedded model (its tokenizer trained on Minecraft's
+# formats) -> SFT warm start, up to 2,000 steps, stopped once 90% of 128 fixed training tasks
+# are right with their trace -> GRPO with LoRA.
 # Base, warm start and every checkpoint are judged on 500 held-out Minecraft tasks.
 base: quickstart.yaml
 output_dir: runs/minecraft
@@ -12,9 +13,9 @@ model: {embedded: {whole_numbers: false}}  # as measured (docs/experiments/minec
 data:
   tasks: [{domain: minecraft}]
 warm_start:
-  steps: 1000
+  steps: 2000
   first_steps: 0
-  stop_accuracy: 0.8
+  stop_accuracy: 0.9
   stop_on: trace
   check_every: 25
 grpo:
