@@ -212,8 +212,8 @@ def test_the_trace_copies_the_number_that_follows_the_true_change_in_the_prompt(
     assert change({"position": None}, {"position": [1, 2, 3]}) == "position [1,2,3]"
 
 
-def test_a_walk_is_written_as_the_offset_its_own_number_gives():
-    walks = [r for r in metbench_generate("test", 0, 300) if r["action"].startswith("Walk")]
+def test_a_walk_is_written_as_the_offset_its_own_number_gives(rows):
+    walks = [r for r in rows if r["action"].startswith("Walk")]
     assert len(walks) > 20
     for row in walks:
         before = json.loads(row["initial_state"])
