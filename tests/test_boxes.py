@@ -10,7 +10,7 @@ import pytest
 
 from data_gen.cli import main as data_gen_main
 from data_gen.domain import get_domain, scorer_for
-from data_gen.domains.boxes import f1, statement
+from data_gen.domains.boxes import compact_box, compact_operation, effect, f1, statement
 from data_gen.records import read_records
 from rewards.functions import reward_func
 
@@ -146,3 +146,39 @@ def test_a_training_config_mixes_boxes_with_shell():
         columns = {k: [v] for k, v in row.items() if k != "prompt"}
         for name in ("correctness", "trace"):
             assert reward_func(name, scorer_for)(None, [sft["completion"]], **columns) == [1.0]
+
+
+def test_the_trace_copies_the_start_then_each_operation_and_corruption_costs():
+    """Line 0 is the asked box at the start; line k copies operation k as the training prompt
+    writes it, then the box after it. The oracle scores 1; a wrong start line, a wrong box, an
+    extra object, or a dropped line each score less."""
+    for task in _tasks(n=20):
+        trace, prompt = BOXES.write_trace(task), BOXES.training_prompt(task)
+        lines = trace.splitlines()
+        box, states = task["box"], task["states"]
+        assert lines[0] == f"0. {compact_box(box, states[0][box])}"
+        start = prompt.splitlines()[0].split(" start ", 1)[1].split(", ")
+        assert start[box] == compact_box(box, states[0][box])
+        for k in range(1, len(task["actions"]) + 1):
+            operation, did, after = lines[k].split("; ")
+            assert f"\n{operation}\n" in prompt
+            assert did == effect(states[k - 1][box], states[k][box])
+            assert after == compact_box(box, states[k][box])
+        assert BOXES.scorer.trace(trace, task) == 1.0
+        wrong_start = "\n".join([f"0. {compact_box(box, ['kite'])}", *lines[1:]])
+        other_box = trace.replace(f"Box {box}:", f"Box {(box + 1) % 7}:", 1)
+        extra = lines[3].replace(": nothing", ": kite") + " kite"
+        wrong_object = "\n".join([*lines[:3], extra, *lines[4:]])
+        dropped = "\n".join(lines[1:])
+        for corrupted in (wrong_start, other_box, wrong_object, dropped):
+            assert BOXES.scorer.trace(corrupted, task) < 1.0, corrupted
+
+
+def test_compact_operations_name_their_objects_first():
+    assert compact_operation("Put the cross into Box 6.") == "cross: into Box 6"
+    assert compact_operation("Move the tie from Box 0 to Box 1.") == "tie: Box 0 to Box 1"
+    assert compact_operation("Remove the cake and the ring from Box 5.") == "cake ring: Box 5 out"
+    assert compact_box(2, []) == "Box 2: nothing"
+    assert effect(["tie"], ["tie", "nail"]) == "+ nail"
+    assert effect(["cake", "ring", "tie"], ["tie"]) == "- cake ring"
+    assert effect(["tie"], ["tie"]) == "="

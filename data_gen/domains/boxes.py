@@ -232,14 +232,44 @@ def _metrics(row: dict, response: object) -> dict:
     }
 
 
-# Trace: one `k. Box b contains ...` line per operation: the asked box after operation k.
-_STEP = re.compile(r"^(\d{1,4})\. Box (\d{1,2}) contains ([^\n]*)$", re.MULTILINE)
+# The training layout writes each value right after its key, so every lookup fetches the token
+# after a unique match: a box as `Box b: nail tie` (`Box b: nothing` when empty), an operation
+# with its objects first, `k. nail: Box 0 to Box 4`, `k. cross: into Box 6`, `k. pen: Box 4 out`.
+# Trace: `0. Box b: ...` (the asked box at the start), then per operation k the line
+# `k. <operation k>; Box b: ...`: the operation copied by its number, then the box after it.
+def compact_box(box: int, objects: list[str]) -> str:
+    return f"Box {box}: {' '.join(objects) or 'nothing'}"
+
+
+def compact_operation(action: str) -> str:
+    if m := _PUT.fullmatch(action):
+        return f"{m[1]}: into Box {m[2]}"
+    if m := _MOVE.fullmatch(action):
+        return f"{m[1]}: Box {m[2]} to Box {m[3]}"
+    if m := _REMOVE.fullmatch(action):
+        return f"{' '.join(m[1].split(' and the '))}: Box {m[2]} out"
+    raise DataError(f"{action!r}: not a put, move or remove operation")
+
+
+def effect(before: list[str], after: list[str]) -> str:
+    """What an operation did to the asked box: `+ cross`, `- cake ring`, or `=`."""
+    added = [o for o in after if o not in before]
+    removed = [o for o in before if o not in after]
+    return f"+ {' '.join(added)}" if added else f"- {' '.join(removed)}" if removed else "="
+
+
+_STEP = re.compile(r"^(\d{1,4})\. (?:[^\n]*; )?Box (\d{1,2}): ([^\n]*)$", re.MULTILINE)
+
+
+def _written(words: str) -> tuple[str, ...]:
+    return () if words.strip() == "nothing" else tuple(sorted(words.split()))
 
 
 def check_trace(text: str, row: dict) -> float | None:
+    """The share of lines 0..n whose box and contents are right (line k is step k + 1)."""
     box, states = int(row["box"]), row["states"]
-    written = ((int(m[1]), (int(m[2]), harness_words(m[3]))) for m in _STEP.finditer(text))
-    expected = [(box, tuple(sorted(states[k][box]))) for k in range(1, len(row["actions"]) + 1)]
+    written = ((int(m[1]) + 1, (int(m[2]), _written(m[3]))) for m in _STEP.finditer(text))
+    expected = [(box, tuple(sorted(states[k][box]))) for k in range(len(row["actions"]) + 1)]
     return step_score(written, expected)
 
 
@@ -305,10 +335,11 @@ class BoxesDomain(ActionDomain):
             yield record
 
     def write_trace(self, task: dict) -> str:
-        box, states = int(task["box"]), task["states"]
-        lines = [
-            f"{k}. {statement(box, states[k][box])[:-1]}"
-            for k in range(1, len(task["actions"]) + 1)
+        box, states, actions = int(task["box"]), task["states"], task["actions"]
+        lines = [f"0. {compact_box(box, states[0][box])}"] + [
+            f"{k}. {compact_operation(actions[k - 1])}; "
+            f"{effect(states[k - 1][box], states[k][box])}; {compact_box(box, states[k][box])}"
+            for k in range(1, len(actions) + 1)
         ]
         return "\n".join([*lines, f"FINAL ANSWER: {task['target']}"])
 
@@ -328,9 +359,10 @@ class BoxesDomain(ActionDomain):
         return text.format(box=example["box"])
 
     def training_prompt(self, example: dict) -> str:
-        return numbered_prompt(
-            NAME, example["initial_state"], example["actions"], f"Box {example['box']}?"
-        )
+        start = ", ".join(compact_box(b, objects) for b, objects in enumerate(example["states"][0]))
+        actions = [compact_operation(a) for a in example["actions"]]
+        asked = f"Box {example['box']}?"
+        return numbered_prompt(f"{NAME} {asked}", start, actions, asked)
 
     def fingerprint(self, record: dict, n: int | None) -> str:
         return fingerprint([record["initial_state"], list(record["actions"][:n]), record["box"]])
