@@ -12,7 +12,7 @@ output_dir: runs/boxes
 data:
   tasks: [{domain: boxes}]
 warm_start:
-  steps: 2000
+  steps: 1200
 grpo:
   steps: 40
   save_steps: 20
