@@ -232,11 +232,13 @@ def _metrics(row: dict, response: object) -> dict:
     }
 
 
-# The training layout writes each value right after its key, so every lookup fetches the token
-# after a unique match: a box as `Box b: nail tie` (`Box b: nothing` when empty), an operation
-# with its objects first, `k. nail: Box 0 to Box 4`, `k. cross: into Box 6`, `k. pen: Box 4 out`.
+# The training prompt asks its question first (`boxes Box b? start ...`) and writes each value
+# right after its key, so a lookup fetches the token after a unique match: a box as
+# `Box b: nail tie` (`Box b: nothing` when empty), an operation with its objects first,
+# `k. nail: Box 0 to Box 4`, `k. cross: into Box 6`, `k. pen: Box 4 out`.
 # Trace: `0. Box b: ...` (the asked box at the start), then per operation k the line
-# `k. <operation k>; Box b: ...`: the operation copied by its number, then the box after it.
+# `k. <operation k>; <effect>; Box b: ...`: the operation copied by its number, what it did to
+# the asked box, then the box after it.
 def compact_box(box: int, objects: list[str]) -> str:
     return f"Box {box}: {' '.join(objects) or 'nothing'}"
 
