@@ -166,7 +166,7 @@ def test_the_trace_copies_the_start_then_each_operation_and_corruption_costs():
             assert after == compact_box(box, states[k][box])
         assert BOXES.scorer.trace(trace, task) == 1.0
         wrong_start = "\n".join([f"0. {compact_box(box, ['kite'])}", *lines[1:]])
-        other_box = trace.replace(f"Box {box}:", f"Box {(box + 1) % 7}:", 1)
+        other_box = trace.replace(f"Box {box}:", f"Box {(box + 1) % len(states[0])}:", 1)
         extra = lines[3].replace(": nothing", ": kite") + " kite"
         wrong_object = "\n".join([*lines[:3], extra, *lines[4:]])
         dropped = "\n".join(lines[1:])

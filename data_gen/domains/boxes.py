@@ -162,6 +162,18 @@ _MOVE = re.compile(r"Move the (.+) from Box (\d+) to Box (\d+)\.")
 _REMOVE = re.compile(r"Remove the (.+) from Box (\d+)\.")
 
 
+def parse_operation(action: str) -> tuple[list[str], str | None, str | None]:
+    """An operation sentence as (objects, source box, target box), a box as written and None
+    where the operation has none; ValueError if it is not a put, move or remove."""
+    if m := _PUT.fullmatch(action):
+        return [m[1]], None, m[2]
+    if m := _MOVE.fullmatch(action):
+        return [m[1]], m[2], m[3]
+    if m := _REMOVE.fullmatch(action):
+        return m[1].split(" and the "), m[2], None
+    raise ValueError("not a put, move or remove operation")
+
+
 def apply(state: list[list[str]], action: str) -> None:
     """Apply one operation sentence to `state` in place; ValueError if it cannot apply."""
 
@@ -170,21 +182,15 @@ def apply(state: list[list[str]], action: str) -> None:
             raise ValueError(f"there is no Box {text}")
         return state[int(text)]
 
-    def take(objects: list[str], source: list[str], number: str) -> None:
+    objects, source, target = parse_operation(action)
+    if source is not None:
+        held = box(source)
         for obj in objects:
-            if obj not in source:
-                raise ValueError(f"Box {number} holds no {obj}")
-            source.remove(obj)
-
-    if m := _PUT.fullmatch(action):
-        box(m[2]).append(m[1])
-    elif m := _MOVE.fullmatch(action):
-        take([m[1]], box(m[2]), m[2])
-        box(m[3]).append(m[1])
-    elif m := _REMOVE.fullmatch(action):
-        take(m[1].split(" and the "), box(m[2]), m[2])
-    else:
-        raise ValueError("not a put, move or remove operation")
+            if obj not in held:
+                raise ValueError(f"Box {source} holds no {obj}")
+            held.remove(obj)
+    if target is not None:
+        box(target).extend(objects)
 
 
 # --- scoring ---------------------------------------------------------------------------------
@@ -244,13 +250,15 @@ def compact_box(box: int, objects: list[str]) -> str:
 
 
 def compact_operation(action: str) -> str:
-    if m := _PUT.fullmatch(action):
-        return f"{m[1]}: into Box {m[2]}"
-    if m := _MOVE.fullmatch(action):
-        return f"{m[1]}: Box {m[2]} to Box {m[3]}"
-    if m := _REMOVE.fullmatch(action):
-        return f"{' '.join(m[1].split(' and the '))}: Box {m[2]} out"
-    raise DataError(f"{action!r}: not a put, move or remove operation")
+    try:
+        objects, source, target = parse_operation(action)
+    except ValueError as exc:
+        raise DataError(f"{action!r}: {exc}") from None
+    if source is None:
+        where = f"into Box {target}"
+    else:
+        where = f"Box {source} out" if target is None else f"Box {source} to Box {target}"
+    return f"{' '.join(objects)}: {where}"
 
 
 def effect(before: list[str], after: list[str]) -> str:
