@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import random
+import re
 
 import chess
 import chess.pgn
@@ -173,3 +174,62 @@ def test_bad_config_values_are_rejected(kwargs):
 
     with pytest.raises(ConfigError):
         from_dict(ChessConfig, kwargs)
+
+
+def _layout_tasks() -> list[dict]:
+    """Tasks at 12 moves from standard and earlier starts (castles, captures, promotions)."""
+    records = [
+        *generate(ChessConfig(actions=40), "train", 5, 20),
+        *generate(ChessConfig(actions=40, start="earlier"), "train", 5, 40),
+    ]
+    return [CHESS.cut(r, 12) for r in records]
+
+
+def _placement(board_text: str) -> str:
+    """A board block back to a FEN placement (the inverse of `trace.board`)."""
+    ranks = []
+    for line, rank in zip(board_text.splitlines(), "87654321", strict=True):
+        label, *squares = line.split(" ")
+        assert label == rank and len(squares) == 8 and all(len(s) == 1 for s in squares)
+        ranks.append(re.sub(r"\.+", lambda m: str(len(m[0])), "".join(squares)))
+    return "/".join(ranks)
+
+
+def test_the_training_board_is_the_fen_placement_aligned_and_moves_name_their_piece():
+    from data_gen.domains.chess import trace
+
+    for task in _layout_tasks():
+        prompt = CHESS.training_prompt(task).splitlines()
+        assert prompt[0] == "chess start " + " ".join(task["initial_state"].split()[1:])
+        assert _placement("\n".join(prompt[1:9])) == task["initial_state"].split()[0]
+        board = chess.Board(task["initial_state"])
+        for k, uci in enumerate(task["actions"], start=1):
+            move = chess.Move.from_uci(uci)
+            piece = board.piece_at(move.from_square).symbol()
+            promotion = [chess.piece_symbol(move.promotion)] if move.promotion else []
+            assert prompt[8 + k] == f"{k}. " + " ".join([piece, uci[:2], uci[2:4], *promotion])
+            board.push(move)
+        assert prompt[-1] == "?"
+        for fen in task["states"]:
+            assert _placement(trace.board(fen)) == fen.split()[0]
+
+
+def test_the_trace_writes_each_move_then_its_board_and_corruption_costs():
+    for task in _layout_tasks()[:30]:
+        text, prompt = CHESS.write_trace(task), CHESS.training_prompt(task).splitlines()
+        lines, n = text.splitlines(), len(task["actions"])
+        assert len(lines) == 9 * n + 1 and lines[-1] == f"FINAL ANSWER: {task['target']}"
+        for k in range(1, n + 1):
+            assert lines[9 * (k - 1)] == prompt[8 + k]  # the move, copied by its number
+            board = "\n".join(lines[9 * (k - 1) + 1 : 9 * k])
+            assert _placement(board) == task["states"][k].split()[0]
+        assert CHESS.scorer.trace(text, task) == 1.0
+        row, header = 9 * 5 + 3, 9 * 5  # a square of move 6's board; move 6's line
+        wrong_square = lines[row][:-1] + ("." if lines[row][-1] != "." else "q")
+        for k, bad, score in (
+            (row, wrong_square, (n - 1) / n),
+            (row, lines[row][:-2], (n - 1) / n),  # a row of 7 squares: no board
+            (header, lines[header].replace("6.", "7.", 1), (n - 2) / n),  # 6 missing, 7 twice
+        ):
+            corrupted = "\n".join([*lines[:k], bad, *lines[k + 1 :]])
+            assert CHESS.scorer.trace(corrupted, task) == score, bad

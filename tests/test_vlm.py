@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import random
+import re
 from pathlib import Path
 
 import pytest
@@ -246,7 +247,9 @@ def test_the_image_training_prompt_shows_an_image_in_place_of_each_action(name):
     record = next(spec.generate(spec.config(actions=6, images=6), "train", 0, 1))
     task = spec.cut(record, 4)
     (message,) = task_messages(task, name, "image", "training")
-    actions = iter(task["actions"])
+    # each image stands where the text prompt writes its action line (chess: `P e2 e4`)
+    lines = spec.training_prompt(task).splitlines()
+    actions = iter(line.split(". ", 1)[1] for line in lines if re.match(r"\d+\. ", line))
     text = "".join(p["text"] if p["type"] == "text" else next(actions) for p in message["content"])
     assert text == spec.training_prompt(task)
     images = [p for p in message["content"] if p["type"] == "image_url"]

@@ -12,6 +12,7 @@ from typing import Literal
 import chess
 from common.config import check_range
 from common.errors import ConfigError, DataError
+from data_gen import prompts
 from data_gen.domain import ActionDomain
 from data_gen.domains.chess import trace
 from data_gen.domains.chess.board import FenTracker
@@ -147,7 +148,7 @@ PERCEPTION = Perception(
         "Which move does this image show? Output it in UCI notation (the start square, then "
         "the end square, then the promotion piece if any, e.g. e2e4) as FINAL ANSWER: <move>."
     ),
-)  # the training trace writes boards, not moves: its perception needs the paper prompt
+)  # the training prompt writes a board, not a FEN: its perception needs the paper prompt
 
 
 class ChessDomain(ActionDomain):
@@ -190,6 +191,13 @@ class ChessDomain(ActionDomain):
                 f"unknown chess prompt style {style!r} (choose from {', '.join(_QUESTIONS)})"
             )
         return _QUESTIONS[style]
+
+    def training_prompt(self, example: dict) -> str:
+        return prompts.numbered_prompt(self.name, trace.start(example), trace.move_lines(example))
+
+    def image_training_prompt(self, example: dict) -> list[dict]:
+        images = prompts.check_images(example)[: len(example["actions"])]
+        return prompts.numbered_image_prompt(self.name, trace.start(example), images)
 
     def write_trace(self, task: dict) -> str:
         return trace.write_trace(task)

@@ -1,5 +1,12 @@
-"""The chess trace: one `BOARD_AFTER_MOVE_k: <placement FEN>` line per move, then the
-answer."""
+"""The chess training prompt and trace, laid out for a small model to update a board.
+
+A board is position-aligned: 8 rows, rank 8 first, each its rank then 8 squares (`.` empty),
+so square e4 is always the same number of tokens after its rank and from the same square of
+the board before. A move names its piece, then its squares (`3. N g1 f3`, `9. P e7 e8 q`).
+Prompt: `chess start <side castling ep clocks>`, the start board, the numbered moves, `?`.
+Trace: per move k, `k. <move k>` copied by its number, then the board after it; then the
+answer, the full FEN (the official answer; only the boards are the trace's steps).
+"""
 
 from __future__ import annotations
 
@@ -7,19 +14,55 @@ import re
 
 from rewards.trace import step_score
 
-# the MET-Bench fen-trace style
-_STEP = re.compile(r"BOARD_AFTER_MOVE_(\d{1,4})\s*:\s*\[?\s*([^\s\]]+)")
+RANKS = "87654321"
+_ROW = r"[1-8](?: \S){8}"
+# `k. <move>` then the 8 rows of a board
+_STEP = re.compile(rf"^(\d{{1,4}})\. [^\n]*\n((?:{_ROW}\n){{7}}{_ROW})$", re.MULTILINE)
+
+
+def cells(fen: str) -> str:
+    """The 64 squares of a FEN's placement, a8..h8 then down to a1..h1, `.` empty."""
+    return "".join("." * int(c) if c.isdigit() else c for c in fen.split()[0].replace("/", ""))
+
+
+def board(fen: str) -> str:
+    """A FEN's placement as 8 aligned rows: `8 r n b q k b n r` ... `1 R N B Q K B N R`."""
+    squares = cells(fen)
+    return "\n".join(
+        f"{rank} {' '.join(squares[8 * i : 8 * i + 8])}" for i, rank in enumerate(RANKS)
+    )
+
+
+def _index(square: str) -> int:
+    return 8 * RANKS.index(square[1]) + "abcdefgh".index(square[0])
+
+
+def move_line(uci: str, fen: str) -> str:
+    """A UCI move as its piece (from the FEN before it) and squares: `N g1 f3`."""
+    piece = cells(fen)[_index(uci[:2])]
+    return " ".join([piece, uci[:2], uci[2:4], *([uci[4:]] if uci[4:] else [])])
+
+
+def start(task: dict) -> str:
+    """The start as the prompt writes it: the FEN's other fields, then its board."""
+    fields = task["initial_state"].split()[1:]
+    return f"{' '.join(fields)}\n{board(task['initial_state'])}"
+
+
+def move_lines(task: dict) -> list[str]:
+    return [move_line(uci, fen) for uci, fen in zip(task["actions"], task["states"], strict=False)]
 
 
 def write_trace(task: dict) -> str:
-    states = task["states"]
-    lines = [
-        f"BOARD_AFTER_MOVE_{k}: {states[k].split()[0]}" for k in range(1, len(task["actions"]) + 1)
+    steps = [
+        f"{k}. {line}\n{board(task['states'][k])}"
+        for k, line in enumerate(move_lines(task), start=1)
     ]
-    return "\n".join([*lines, f"FINAL ANSWER: {task['target']}"])
+    return "\n".join([*steps, f"FINAL ANSWER: {task['target']}"])
 
 
 def check_trace(text: str, row: dict) -> float | None:
+    """The share of moves whose board after it is written right (all 64 squares)."""
     states = row["states"]
-    expected = [states[k].split()[0] for k in range(1, len(row["actions"]) + 1)]
+    expected = [board(states[k]) for k in range(1, len(row["actions"]) + 1)]
     return step_score(((int(m[1]), m[2]) for m in _STEP.finditer(text)), expected)
