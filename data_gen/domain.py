@@ -45,6 +45,8 @@ class Domain:
     record_actions: ClassVar[int] = 100  # length of generated test records
     row_fields: ClassVar[tuple[str, ...]] = ()  # record fields the scorer reads besides target
     tokenizer_records: ClassVar[int] = 0  # records of this domain in the tokenizer corpus
+    # a regex each of whose matches the embedded tokenizer keeps as one token, never merged
+    tokenizer_split: ClassVar[str | None] = None
     record_fields: ClassVar[tuple[str, ...]] = ()  # fields every test record must hold
     perception: ClassVar[Perception | None] = None  # naming one action image, if it has them
     # MET-Bench's published text accuracies at 10 actions, chain-of-thought prompting, as

@@ -233,3 +233,18 @@ def test_the_trace_writes_each_move_then_its_board_and_corruption_costs():
         ):
             corrupted = "\n".join([*lines[:k], bad, *lines[k + 1 :]])
             assert CHESS.scorer.trace(corrupted, task) == score, bad
+
+
+def test_the_embedded_tokenizer_writes_each_character_of_a_fen_placement_as_a_token():
+    from train.default_model import build_tokenizer
+
+    tokenizer = build_tokenizer(512, ["chess", "boxes"], whole_numbers=True)
+    for task in _layout_tasks()[:20]:
+        for fen in task["states"]:
+            line = f"FINAL ANSWER: {fen}"
+            ids = tokenizer(line)["input_ids"]
+            pieces = tokenizer.convert_ids_to_tokens(ids)
+            placement = fen.split()[0]
+            assert pieces[3 : 4 + len(placement)] == ["Ġ", *placement], pieces
+            assert pieces[4 + len(placement)] == "Ġ" + fen.split()[1]  # the side to move
+            assert tokenizer.decode(ids) == line

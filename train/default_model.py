@@ -91,7 +91,7 @@ VLM_CHAT_TEMPLATE = (
 
 
 def build_tokenizer(vocab_size: int, names: Sequence[str], whole_numbers: bool = False):
-    from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
+    from tokenizers import Regex, Tokenizer, decoders, models, pre_tokenizers, trainers
     from transformers import PreTrainedTokenizerFast
 
     tok = Tokenizer(models.BPE())
@@ -101,9 +101,15 @@ def build_tokenizer(vocab_size: int, names: Sequence[str], whole_numbers: bool =
     # as single tokens: line 10's number is then one key, not `1` (line 1's key) then `0`.
     # Newlines are single tokens too: a prompt ending in a blank line ("...\n\n", as
     # CaT-Bench's does) then tokenizes the same alone and followed by its answer, so the
-    # token the model answers after in training is the one it sees at test time.
+    # token the model answers after in training is the one it sees at test time. A domain's
+    # `tokenizer_split` matches are single tokens (chess: each character of a FEN placement).
+    from data_gen.domain import get_domain
+
+    splits = "|".join(filter(None, (get_domain(n).tokenizer_split for n in names)))
+    single = [pre_tokenizers.Split(Regex(splits), behavior="isolated")] if splits else []
     tok.pre_tokenizer = pre_tokenizers.Sequence(
         [
+            *single,
             pre_tokenizers.Split("\n", behavior="isolated"),
             pre_tokenizers.Digits(individual_digits=not whole_numbers),
             pre_tokenizers.ByteLevel(add_prefix_space=False),

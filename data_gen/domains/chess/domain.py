@@ -159,6 +159,7 @@ class ChessDomain(ActionDomain):
     hub = ("vanyacohen/MET-Bench-Chess", "904aa58057bf84e0521424f8578f1cae6e6a8ac6")
     hub_image_columns = (("image_actions", "images"),)
     tokenizer_records = 100
+    tokenizer_split = trace.FEN_CHARACTER
     caption = CAPTION
     perception = PERCEPTION
     reference_accuracy = (("GPT-4o", 0.942), ("GPT-4.1", 0.981), ("Llama 4 Maverick", 0.824))

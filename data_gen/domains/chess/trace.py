@@ -15,6 +15,11 @@ import re
 from rewards.trace import step_score
 
 RANKS = "87654321"
+# Each character of a FEN placement (a rank before a `/`, or up to 8 after one): one token
+# each, so the answer's FEN is written square by square from the last board, not in pieces
+# such as `RNBQKB` that BPE would learn from the corpus.
+_FEN = "[1-8pnbrqkPNBRQK]"
+FEN_CHARACTER = f"{_FEN}(?={_FEN}*/)|(?<={'|'.join('/' + _FEN * i for i in range(8))}){_FEN}"
 _ROW = r"[1-8](?: \S){8}"
 # `k. <move>` then the 8 rows of a board
 _STEP = re.compile(rf"^(\d{{1,4}})\. [^\n]*\n((?:{_ROW}\n){{7}}{_ROW})$", re.MULTILINE)
