@@ -248,3 +248,26 @@ def test_the_embedded_tokenizer_writes_each_character_of_a_fen_placement_as_a_to
             assert pieces[3 : 4 + len(placement)] == ["Ġ", *placement], pieces
             assert pieces[4 + len(placement)] == "Ġ" + fen.split()[1]  # the side to move
             assert tokenizer.decode(ids) == line
+
+
+def test_the_trace_analysis_scores_the_oracle_fully_and_finds_a_wrong_move():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "chess_traces.py"
+    spec = importlib.util.spec_from_file_location("chess_traces", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    tasks = _layout_tasks()[:10]
+    rows = [
+        {"response": CHESS.write_trace(t), "target": t["target"], "initial_state": t["states"][0]}
+        for t in tasks
+    ]
+    figures = module.trace_errors(rows, tasks)
+    assert figures["valid_fen"] == figures["last_board_squares"] == 1.0
+    assert figures["move_right"] == figures["board_right"] == [1.0] * 12
+    lines = rows[0]["response"].splitlines()
+    lines[9 * 2] = "3. P a2 a3"  # move 3 copied wrong; its board and the rest as before
+    rows[0] = dict(rows[0], response="\n".join(lines))
+    figures = module.trace_errors(rows, tasks)
+    assert figures["move_right"][2] == 0.9 and figures["board_right"] == [1.0] * 12
