@@ -1,0 +1,27 @@
+# Chess (the board after a run of moves) alone, on the embedded default: the quickstart's
+# recipe with chess's tasks instead of the shell game's.
+#   python -m train --config configs/chess.yaml
+# The training prompt writes the start board position-aligned (8 rows, rank 8 first, each its
+# rank then 8 squares, `.` empty) and each move with its piece (`3. N g1 f3`); the trace copies
+# move k by its number, then writes the board after it; the answer is the official FEN.
+# Base, warm start and every checkpoint are judged on 200 held-out chess tasks at 10 moves and
+# a sweep at 5 and 20 (100 each), by the official 64-square score.
+base: quickstart.yaml
+output_dir: runs/chess
+data:
+  tasks: [{domain: chess}]
+warm_start:
+  steps: 1200
+  per_device_train_batch_size: 16
+  check_every: 200  # a check at 10 moves writes 64 traces of about 930 tokens
+  check_size: 64
+grpo:
+  steps: 10
+  save_steps: 10
+  max_completion_length: 1024  # a chess trace at 10 moves is about 930 tokens
+eval:
+  domains: [chess]
+  on_start: false  # the untrained model writes no valid FEN (0.000); its evals cost 7 minutes
+  limit: 200
+  sweep: [5, 20]
+  catbench: null
