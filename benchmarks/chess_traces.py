@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from data_gen.domains.chess.domain import DOMAIN
-from data_gen.domains.chess.trace import board, cells, move_line
+from data_gen.domains.chess.trace import board, move_line
 from rewards import metbench
 
 BLOCK = 9  # a move's line, then the 8 rows of its board
@@ -46,7 +46,8 @@ def trace_errors(rows: list[dict], tasks: list[dict]) -> dict:
         got = "".join("".join(r[1:]) for r in ranks)
         if len(ranks) == 8 and all(len(r) == 9 for r in ranks) and len(got) == 64:
             written += 1
-            squares += sum(a == b for a, b in zip(got, cells(task["target"]), strict=True))
+            want = metbench.squares(task["target"])
+            squares += sum(a == b for a, b in zip(got, want, strict=True))
         metrics = metbench.score_chess(row["target"], row["response"], row["initial_state"])
         valid += not metrics["invalid_pred"]
     return {

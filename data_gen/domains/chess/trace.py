@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import re
 
+from rewards import metbench
 from rewards.trace import step_score
 
 RANKS = "87654321"
@@ -25,14 +26,9 @@ _ROW = r"[1-8](?: \S){8}"
 _STEP = re.compile(rf"^(\d{{1,4}})\. [^\n]*\n((?:{_ROW}\n){{7}}{_ROW})$", re.MULTILINE)
 
 
-def cells(fen: str) -> str:
-    """The 64 squares of a FEN's placement, a8..h8 then down to a1..h1, `.` empty."""
-    return "".join("." * int(c) if c.isdigit() else c for c in fen.split()[0].replace("/", ""))
-
-
 def board(fen: str) -> str:
     """A FEN's placement as 8 aligned rows: `8 r n b q k b n r` ... `1 R N B Q K B N R`."""
-    squares = cells(fen)
+    squares = metbench.squares(fen)
     return "\n".join(
         f"{rank} {' '.join(squares[8 * i : 8 * i + 8])}" for i, rank in enumerate(RANKS)
     )
@@ -44,7 +40,7 @@ def _index(square: str) -> int:
 
 def move_line(uci: str, fen: str) -> str:
     """A UCI move as its piece (from the FEN before it) and squares: `N g1 f3`."""
-    piece = cells(fen)[_index(uci[:2])]
+    piece = metbench.squares(fen)[_index(uci[:2])]
     return " ".join([piece, uci[:2], uci[2:4], *([uci[4:]] if uci[4:] else [])])
 
 
