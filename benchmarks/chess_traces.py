@@ -1,6 +1,7 @@
 """Where held-out chess traces go wrong: per move, the share of traces that copy the move right
 and that write its board right (all 64 squares), the last board's square accuracy against the
-answer, and the share of valid final FENs (the official parse).
+answer, the share of valid final FENs (the official parse), and the share of answers whose
+placement is the last board written, converted right (whether or not that board is).
 
 Reads an eval file a training run wrote (`RUN/evals/STAGE/chess-text@N.jsonl`, the training
 prompt) and rebuilds each example's moves from the generated test split it came from:
@@ -16,6 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from data_gen.domains.chess.board import rank_fen
 from data_gen.domains.chess.domain import DOMAIN
 from data_gen.domains.chess.trace import board, move_line
 from rewards import metbench
@@ -31,7 +33,7 @@ def trace_errors(rows: list[dict], tasks: list[dict]) -> dict:
     """Per-move and answer figures of `rows` (eval rows) against their `tasks` (cut records)."""
     n = max(len(t["actions"]) for t in tasks)
     seen, moves, boards = [0] * n, [0] * n, [0] * n
-    squares = written = valid = 0
+    squares = written = valid = converted = 0
     for row, task in zip(rows, tasks, strict=True):
         lines = row["response"].split("\n")
         for k, uci in enumerate(task["actions"]):
@@ -48,6 +50,9 @@ def trace_errors(rows: list[dict], tasks: list[dict]) -> dict:
             written += 1
             want = metbench.squares(task["target"])
             squares += sum(a == b for a, b in zip(got, want, strict=True))
+            fen = metbench.parse_chess_fen(row["response"])
+            own = "/".join(rank_fen("".join(r[1:])) for r in ranks)
+            converted += fen is not None and fen.split()[0] == own
         metrics = metbench.score_chess(row["target"], row["response"], row["initial_state"])
         valid += not metrics["invalid_pred"]
     return {
@@ -55,6 +60,7 @@ def trace_errors(rows: list[dict], tasks: list[dict]) -> dict:
         "valid_fen": round(valid / len(rows), 3),
         "last_board_written": written,
         "last_board_squares": round(squares / (64 * written), 3) if written else None,
+        "answer_is_last_board": round(converted / written, 3) if written else None,
         "move_right": _share(moves, seen),
         "board_right": _share(boards, seen),
     }

@@ -33,7 +33,7 @@ grpo:
   learning_rate: 0.0003
   per_device_train_batch_size: 64
   num_generations: 8
-  max_completion_length: 960  # a chess trace at 10 moves: up to about 940 tokens
+  max_completion_length: 1040  # a chess trace at 10 moves: up to about 1,030 tokens
   temperature: 1.0
   num_iterations: 2
   save_steps: 40

@@ -18,7 +18,7 @@ warm_start:
 grpo:
   steps: 10
   save_steps: 10
-  max_completion_length: 1024  # a chess trace at 10 moves is about 930 tokens
+  max_completion_length: 1100  # a chess trace at 10 moves is up to about 1,030 tokens
 eval:
   domains: [chess]
   on_start: false  # the untrained model writes no valid FEN (0.000); its evals cost 7 minutes

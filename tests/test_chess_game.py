@@ -218,7 +218,12 @@ def test_the_trace_writes_each_move_then_its_board_and_corruption_costs():
     for task in _layout_tasks()[:30]:
         text, prompt = CHESS.write_trace(task), CHESS.training_prompt(task).splitlines()
         lines, n = text.splitlines(), len(task["actions"])
-        assert len(lines) == 9 * n + 1 and lines[-1] == f"FINAL ANSWER: {task['target']}"
+        assert len(lines) == 9 * n + 9 and lines[-1] == f"FINAL ANSWER: {task['target']}"
+        # the last board's ranks as FEN pieces, each after its label; joined, the answer's
+        pieces = [line.split(" ") for line in lines[9 * n : 9 * n + 8]]
+        assert [label for label, _ in pieces] == list("87654321")
+        assert all(piece.endswith("/") for _, piece in pieces)
+        assert "".join(piece for _, piece in pieces)[:-1] == task["target"].split()[0]
         for k in range(1, n + 1):
             assert lines[9 * (k - 1)] == prompt[8 + k]  # the move, copied by its number
             board = "\n".join(lines[9 * (k - 1) + 1 : 9 * k])
@@ -265,9 +270,14 @@ def test_the_trace_analysis_scores_the_oracle_fully_and_finds_a_wrong_move():
     ]
     figures = module.trace_errors(rows, tasks)
     assert figures["valid_fen"] == figures["last_board_squares"] == 1.0
+    assert figures["answer_is_last_board"] == 1.0
     assert figures["move_right"] == figures["board_right"] == [1.0] * 12
     lines = rows[0]["response"].splitlines()
     lines[9 * 2] = "3. P a2 a3"  # move 3 copied wrong; its board and the rest as before
     rows[0] = dict(rows[0], response="\n".join(lines))
     figures = module.trace_errors(rows, tasks)
     assert figures["move_right"][2] == 0.9 and figures["board_right"] == [1.0] * 12
+    # an answer that is not the last board written: its conversion counts as wrong
+    trace = rows[1]["response"].rsplit("FINAL ANSWER: ", 1)[0]
+    rows[1] = dict(rows[1], response=f"{trace}FINAL ANSWER: {tasks[1]['states'][0]}")
+    assert module.trace_errors(rows, tasks)["answer_is_last_board"] == 0.9

@@ -8,7 +8,7 @@ import chess
 _RANKS: dict[str, str] = {}
 
 
-def _rank_fen(cells: str) -> str:
+def rank_fen(cells: str) -> str:
     """'r.bqkb.r' -> 'r1bqkb1r', memoised (rank strings repeat across games)."""
     out = _RANKS.get(cells)
     if out is None:
@@ -45,7 +45,7 @@ class FenTracker:
         for square, piece in board.piece_map().items():
             cells[square] = piece.symbol()
         self.rows = ["".join(cells[r * 8 : r * 8 + 8]) for r in range(8)]
-        self.fens = [_rank_fen(row) for row in self.rows]
+        self.fens = [rank_fen(row) for row in self.rows]
         self._rights = board.castling_rights
         self._castling = board.castling_xfen()
         # With clean rights on corner rooks (any normal game) castling text changes only when
@@ -90,7 +90,7 @@ class FenTracker:
             self._set(dst, symbol)
         board.push(move)
         for r in touched:
-            self.fens[r] = _rank_fen(self.rows[r])
+            self.fens[r] = rank_fen(self.rows[r])
         rights = board.castling_rights
         if rights != self._rights or (rights and not self._simple):
             self._rights = rights

@@ -4,8 +4,10 @@ A board is position-aligned: 8 rows, rank 8 first, each its rank then 8 squares 
 so square e4 is always the same number of tokens after its rank and from the same square of
 the board before. A move names its piece, then its squares (`3. N g1 f3`, `9. P e7 e8 q`).
 Prompt: `chess start <side castling ep clocks>`, the start board, the numbered moves, `?`.
-Trace: per move k, `k. <move k>` copied by its number, then the board after it; then the
-answer, the full FEN (the official answer; only the boards are the trace's steps).
+Trace: per move k, `k. <move k>` copied by its number, then the board after it; then each
+rank of the last board as its FEN piece (`6 1p1p4/`), written right under the board so each
+is converted from the row with its label; then the answer, the full FEN, those pieces joined
+(the official answer; only the boards are the trace's steps).
 """
 
 from __future__ import annotations
@@ -34,6 +36,14 @@ def board(fen: str) -> str:
     )
 
 
+def rank_pieces(fen: str) -> str:
+    """The last board's ranks as FEN pieces, one per line, each after its rank and before a
+    `/` (so the tokenizer's FEN rule writes it character by character): `8 rnbqkbnr/`."""
+    return "\n".join(
+        f"{rank} {piece}/" for rank, piece in zip(RANKS, fen.split()[0].split("/"), strict=True)
+    )
+
+
 def _index(square: str) -> int:
     return 8 * RANKS.index(square[1]) + "abcdefgh".index(square[0])
 
@@ -59,7 +69,8 @@ def write_trace(task: dict) -> str:
         f"{k}. {line}\n{board(task['states'][k])}"
         for k, line in enumerate(move_lines(task), start=1)
     ]
-    return "\n".join([*steps, f"FINAL ANSWER: {task['target']}"])
+    last = rank_pieces(task["states"][len(task["actions"])])
+    return "\n".join([*steps, last, f"FINAL ANSWER: {task['target']}"])
 
 
 def check_trace(text: str, row: dict) -> float | None:
