@@ -3,7 +3,8 @@
 #   python -m train --config configs/chess.yaml
 # The training prompt writes the start board position-aligned (8 rows, rank 8 first, each its
 # rank then 8 squares, `.` empty) and each move with its piece (`3. N g1 f3`); the trace copies
-# move k by its number, then writes the board after it; the answer is the official FEN.
+# move k by its number, then writes the board after it, then the last board's ranks as FEN
+# pieces (`6 1p1p4/`); the answer is the official FEN, those pieces joined.
 # Base, warm start and every checkpoint are judged on 200 held-out chess tasks at 10 moves and
 # a sweep at 5 and 20 (100 each), by the official 64-square score.
 base: quickstart.yaml
