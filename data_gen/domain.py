@@ -47,6 +47,8 @@ class Domain:
     tokenizer_records: ClassVar[int] = 0  # records of this domain in the tokenizer corpus
     # a regex each of whose matches the embedded tokenizer keeps as one token, never merged
     tokenizer_split: ClassVar[str | None] = None
+    # strings the embedded tokenizer writes as one token each, digits included
+    tokenizer_words: ClassVar[tuple[str, ...]] = ()
     record_fields: ClassVar[tuple[str, ...]] = ()  # fields every test record must hold
     perception: ClassVar[Perception | None] = None  # naming one action image, if it has them
     # MET-Bench's published text accuracies at 10 actions, chain-of-thought prompting, as

@@ -240,11 +240,16 @@ def test_the_trace_writes_each_move_then_its_board_and_corruption_costs():
             assert CHESS.scorer.trace(corrupted, task) == score, bad
 
 
-def test_the_embedded_tokenizer_writes_each_character_of_a_fen_placement_as_a_token():
+def test_the_embedded_tokenizer_writes_each_fen_character_and_each_move_square_as_a_token():
     from train.default_model import build_tokenizer
 
     tokenizer = build_tokenizer(512, ["chess", "boxes"], whole_numbers=True)
+    assert all(len(tokenizer(square)["input_ids"]) == 1 for square in CHESS.tokenizer_words)
     for task in _layout_tasks()[:20]:
+        for line in CHESS.training_prompt(task).splitlines()[9:-1]:  # `3. N g1 f3`
+            _, piece, *squares = line.split(" ")
+            pieces = tokenizer.convert_ids_to_tokens(tokenizer(line)["input_ids"])
+            assert pieces[-len(squares) - 2 :] == [".", "Ġ" + piece, *("Ġ" + s for s in squares)]
         for fen in task["states"]:
             line = f"FINAL ANSWER: {fen}"
             ids = tokenizer(line)["input_ids"]

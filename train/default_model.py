@@ -4,6 +4,8 @@ later stage loads it with `from_pretrained` exactly like a downloaded model."""
 
 from __future__ import annotations
 
+import json
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +19,9 @@ class TinyModelConfig:
     layers: int = field(default=2, metadata={"help": "decoder layers"})
     heads: int = field(default=4, metadata={"help": "attention heads"})
     intermediate_size: int = field(default=384, metadata={"help": "MLP width"})
-    vocab_size: int = field(default=1024, metadata={"help": "BPE vocabulary size (at most)"})
+    vocab_size: int = field(
+        default=1024, metadata={"help": "BPE vocabulary size (at most, before tokenizer_words)"}
+    )
     whole_numbers: bool = field(
         default=False,
         metadata={"help": "a number is one piece, which BPE may merge (`10` one token)"},
@@ -78,6 +82,8 @@ def tokenizer_corpus(names: Sequence[str]) -> list[str]:
     return [text for name in names for text in get_domain(name).tokenizer_texts()]
 
 
+# The word split ByteLevel applies by default (GPT-2's)
+_BYTE_LEVEL_WORDS = r"'s|'t|'re|'ve|'m|'ll|'d| ?\p{L}+| ?\p{N}+| ?[^\s\p{L}\p{N}]+|\s+(?!\S)|\s+"
 EOS, PAD, IMAGE = "<|endoftext|>", "<|pad|>", "<image>"
 # The VLM's chat template: the raw prompt, as the text model reads it, with IMAGE where each
 # image goes; an assistant turn ends with EOS. No role markers, so a text prompt reads the
@@ -102,18 +108,27 @@ def build_tokenizer(vocab_size: int, names: Sequence[str], whole_numbers: bool =
     # Newlines are single tokens too: a prompt ending in a blank line ("...\n\n", as
     # CaT-Bench's does) then tokenizes the same alone and followed by its answer, so the
     # token the model answers after in training is the one it sees at test time. A domain's
-    # `tokenizer_split` matches are single tokens (chess: each character of a FEN placement).
+    # `tokenizer_split` matches are single tokens (chess: each character of a FEN placement);
+    # `tokenizer_words` are one token each, digits kept in (chess's squares: ` g1`).
     from data_gen.domain import get_domain
 
     splits = "|".join(filter(None, (get_domain(n).tokenizer_split for n in names)))
     single = [pre_tokenizers.Split(Regex(splits), behavior="isolated")] if splits else []
-    tok.pre_tokenizer = pre_tokenizers.Sequence(
-        [
-            *single,
-            pre_tokenizers.Split("\n", behavior="isolated"),
+    words = sorted({w for n in names for w in get_domain(n).tokenizer_words}, key=len)[::-1]
+    if words:  # ByteLevel's own regex would split a word's letters from its digits
+        word = "|".join(map(re.escape, words))
+        pieces = [
+            pre_tokenizers.Split(Regex(word + (r"|\d+" if whole_numbers else r"|\d")), "isolated"),
+            pre_tokenizers.Split(Regex(f"{word}|{_BYTE_LEVEL_WORDS}"), "isolated"),
+            pre_tokenizers.ByteLevel(add_prefix_space=False, use_regex=False),
+        ]
+    else:
+        pieces = [
             pre_tokenizers.Digits(individual_digits=not whole_numbers),
             pre_tokenizers.ByteLevel(add_prefix_space=False),
         ]
+    tok.pre_tokenizer = pre_tokenizers.Sequence(
+        [*single, pre_tokenizers.Split("\n", behavior="isolated"), *pieces]
     )
     tok.decoder = decoders.ByteLevel()
     trainer = trainers.BpeTrainer(
@@ -123,9 +138,29 @@ def build_tokenizer(vocab_size: int, names: Sequence[str], whole_numbers: bool =
         show_progress=False,
     )
     tok.train_from_iterator(tokenizer_corpus(names), trainer)
+    tok = _merged(tok, words)
     return PreTrainedTokenizerFast(
         tokenizer_object=tok, eos_token=EOS, pad_token=PAD, padding_side="left"
     )
+
+
+def _merged(tok, words: Sequence[str]):
+    """`tok` with merges appended (last, so lowest priority) that make each of `words` one
+    token: BPE learns the frequent ones, not a rare square such as ` a8`."""
+    from tokenizers import Tokenizer
+
+    spec = json.loads(tok.to_str())
+    vocab, merges = spec["model"]["vocab"], spec["model"]["merges"]
+    known = {tuple(m) for m in merges}
+    for word in words:
+        pieces = tok.encode(word).tokens
+        while len(pieces) > 1:
+            pair, pieces = (pieces[0], pieces[1]), [pieces[0] + pieces[1], *pieces[2:]]
+            if pair not in known:
+                known.add(pair)
+                merges.append(list(pair))
+                vocab.setdefault(pieces[0], len(vocab))
+    return Tokenizer.from_str(json.dumps(spec))
 
 
 def build_default_model(

@@ -160,6 +160,7 @@ class ChessDomain(ActionDomain):
     hub_image_columns = (("image_actions", "images"),)
     tokenizer_records = 100
     tokenizer_split = trace.FEN_CHARACTER
+    tokenizer_words = trace.SQUARES
     caption = CAPTION
     perception = PERCEPTION
     reference_accuracy = (("GPT-4o", 0.942), ("GPT-4.1", 0.981), ("Llama 4 Maverick", 0.824))

@@ -23,6 +23,9 @@ RANKS = "87654321"
 # such as `RNBQKB` that BPE would learn from the corpus.
 _FEN = "[1-8pnbrqkPNBRQK]"
 FEN_CHARACTER = f"{_FEN}(?={_FEN}*/)|(?<={'|'.join('/' + _FEN * i for i in range(8))}){_FEN}"
+# A move's squares after their space (` g1`): one token each, not the file then a digit that
+# is also a rank label and a move number.
+SQUARES = tuple(f" {file}{rank}" for file in "abcdefgh" for rank in RANKS)
 _ROW = r"[1-8](?: \S){8}"
 # `k. <move>` then the 8 rows of a board
 _STEP = re.compile(rf"^(\d{{1,4}})\. [^\n]*\n((?:{_ROW}\n){{7}}{_ROW})$", re.MULTILINE)
