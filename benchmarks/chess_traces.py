@@ -1,7 +1,9 @@
 """Where held-out chess traces go wrong: per move, the share of traces that copy the move right
 and that write its board right (all 64 squares), the last board's square accuracy against the
-answer, the share of valid final FENs (the official parse), and the share of answers whose
-placement is the last board written, converted right (whether or not that board is).
+answer, the share of valid final FENs (the official parse), the share of answers whose
+placement is the last board written, converted right (whether or not that board is), and of
+the rank pieces written under the last board (`6 1p1p4/`), the share that convert the row
+with their label and the share of answers that are those pieces joined.
 
 Reads an eval file a training run wrote (`RUN/evals/STAGE/chess-text@N.jsonl`, the training
 prompt) and rebuilds each example's moves from the generated test split it came from:
@@ -33,7 +35,7 @@ def trace_errors(rows: list[dict], tasks: list[dict]) -> dict:
     """Per-move and answer figures of `rows` (eval rows) against their `tasks` (cut records)."""
     n = max(len(t["actions"]) for t in tasks)
     seen, moves, boards = [0] * n, [0] * n, [0] * n
-    squares = written = valid = converted = 0
+    squares = written = valid = converted = pieces = own_pieces = joined = 0
     for row, task in zip(rows, tasks, strict=True):
         lines = row["response"].split("\n")
         for k, uci in enumerate(task["actions"]):
@@ -53,6 +55,14 @@ def trace_errors(rows: list[dict], tasks: list[dict]) -> dict:
             fen = metbench.parse_chess_fen(row["response"])
             own = "/".join(rank_fen("".join(r[1:])) for r in ranks)
             converted += fen is not None and fen.split()[0] == own
+            under = [r.split(" ") for r in lines[BLOCK * (last + 1) : BLOCK * (last + 1) + 8]]
+            if [r[0] for r in under] == [r[0] for r in ranks] and all(len(r) == 2 for r in under):
+                written_pieces = [r[1].removesuffix("/") for r in under]
+                pieces += 1
+                own_pieces += sum(
+                    a == b for a, b in zip(written_pieces, own.split("/"), strict=True)
+                )
+                joined += fen is not None and fen.split()[0] == "/".join(written_pieces)
         metrics = metbench.score_chess(row["target"], row["response"], row["initial_state"])
         valid += not metrics["invalid_pred"]
     return {
@@ -61,6 +71,9 @@ def trace_errors(rows: list[dict], tasks: list[dict]) -> dict:
         "last_board_written": written,
         "last_board_squares": round(squares / (64 * written), 3) if written else None,
         "answer_is_last_board": round(converted / written, 3) if written else None,
+        "pieces_written": pieces,
+        "pieces_convert_own_rows": round(own_pieces / (8 * pieces), 3) if pieces else None,
+        "answer_is_pieces": round(joined / pieces, 3) if pieces else None,
         "move_right": _share(moves, seen),
         "board_right": _share(boards, seen),
     }

@@ -275,7 +275,8 @@ def test_the_trace_analysis_scores_the_oracle_fully_and_finds_a_wrong_move():
     ]
     figures = module.trace_errors(rows, tasks)
     assert figures["valid_fen"] == figures["last_board_squares"] == 1.0
-    assert figures["answer_is_last_board"] == 1.0
+    assert figures["answer_is_last_board"] == figures["answer_is_pieces"] == 1.0
+    assert figures["pieces_written"] == 10 and figures["pieces_convert_own_rows"] == 1.0
     assert figures["move_right"] == figures["board_right"] == [1.0] * 12
     lines = rows[0]["response"].splitlines()
     lines[9 * 2] = "3. P a2 a3"  # move 3 copied wrong; its board and the rest as before
@@ -285,4 +286,13 @@ def test_the_trace_analysis_scores_the_oracle_fully_and_finds_a_wrong_move():
     # an answer that is not the last board written: its conversion counts as wrong
     trace = rows[1]["response"].rsplit("FINAL ANSWER: ", 1)[0]
     rows[1] = dict(rows[1], response=f"{trace}FINAL ANSWER: {tasks[1]['states'][0]}")
-    assert module.trace_errors(rows, tasks)["answer_is_last_board"] == 0.9
+    figures = module.trace_errors(rows, tasks)
+    assert figures["answer_is_last_board"] == figures["answer_is_pieces"] == 0.9
+    # a rank piece that is not its row converted (rank 8 of the last board)
+    lines = rows[2]["response"].splitlines()
+    at = 9 * len(tasks[2]["actions"])
+    assert lines[at].startswith("8 ")
+    lines[at] = "8 8/"
+    rows[2] = dict(rows[2], response="\n".join(lines))
+    figures = module.trace_errors(rows, tasks)
+    assert figures["pieces_convert_own_rows"] == round(1 - 1 / 80, 3)
