@@ -84,7 +84,12 @@ def main() -> None:
     parser.add_argument("eval_file", type=Path)
     parser.add_argument("--seed", type=int, default=0, help="the eval's seed (eval.seed)")
     args = parser.parse_args()
-    rows = [json.loads(line) for line in args.eval_file.read_text().splitlines() if line]
+    if not args.eval_file.is_file():
+        sys.exit(f"error: no eval file {args.eval_file}")
+    try:
+        rows = [json.loads(line) for line in args.eval_file.read_text().splitlines() if line]
+    except json.JSONDecodeError as error:
+        sys.exit(f"error: {args.eval_file} is not JSON lines ({error})")
     last = max(int(r["example_id"].rsplit("-", 1)[1]) for r in rows)
     records = {
         r["example_id"]: r for r in DOMAIN.generate(DOMAIN.config(), "test", args.seed, last + 1)
