@@ -296,3 +296,49 @@ def test_the_trace_analysis_scores_the_oracle_fully_and_finds_a_wrong_move():
     rows[2] = dict(rows[2], response="\n".join(lines))
     figures = module.trace_errors(rows, tasks)
     assert figures["pieces_convert_own_rows"] == round(1 - 1 / 80, 3)
+
+
+def test_the_conversion_probe_scores_its_segments_apart():
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    import torch
+
+    from train.default_model import build_tokenizer
+
+    benchmarks = Path(__file__).resolve().parent.parent / "benchmarks"
+    sys.path.insert(0, str(benchmarks))
+    try:
+        spec = importlib.util.spec_from_file_location(
+            "chess_conversion_probe", benchmarks / "chess_conversion_probe.py"
+        )
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        rows = module.rows("test", 12, 0)
+        assert rows == module.rows("test", 12, 0)  # the same boards for the same seed
+        assert len({r["placement"] for r in rows}) > 1
+        tokenizer = build_tokenizer(512, ["chess"])
+        colon = tokenizer("\nFINAL ANSWER:")["input_ids"][-1]
+
+        class Oracle(torch.nn.Module):
+            """Puts the most weight on each next input token; after `:` only when `answer`."""
+
+            def __init__(self, answer: bool) -> None:
+                super().__init__()
+                self.answer = answer
+
+            def forward(self, input_ids, attention_mask):
+                nxt = torch.roll(input_ids, -1, dims=1)
+                if not self.answer:
+                    after = (input_ids == colon).long().cumsum(1) > 0
+                    nxt = torch.where(after, (nxt + 1) % len(tokenizer), nxt)
+                logits = torch.nn.functional.one_hot(nxt, len(tokenizer)).float()
+                return type("Out", (), {"logits": logits})()
+
+        shares = module.segment_shares(Oracle(answer=True), tokenizer, rows)
+        assert shares == {"pieces": 1.0, "answer": 1.0, "whole": 1.0}
+        shares = module.segment_shares(Oracle(answer=False), tokenizer, rows)
+        assert shares == {"pieces": 1.0, "answer": 0.0, "whole": 0.0}
+    finally:
+        sys.path.remove(str(benchmarks))
