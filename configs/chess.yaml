@@ -14,7 +14,7 @@ data:
 warm_start:
   steps: 1200
   per_device_train_batch_size: 16
-  check_every: 200  # a check at 10 moves writes 64 traces of about 930 tokens
+  check_every: 200  # a check at 10 moves writes 64 traces of about 1,000 tokens
   check_size: 64
 grpo:
   steps: 10
