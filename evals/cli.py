@@ -229,9 +229,28 @@ def report(args: argparse.Namespace) -> int:
     path = write_report(args.dirs, args.out)
     print(f"wrote {path}", file=sys.stderr)
     if args.markdown:  # the tables, to paste where the plots are not beside them
-        lines = path.read_text().splitlines()
-        print("\n".join(line for line in lines if not line.startswith("![")))
+        print(without_plots(path.read_text()))
     return 0
+
+
+def without_plots(markdown: str) -> str:
+    """`markdown` without its image lines, nor the headings they leave with nothing under them."""
+    lines = [line for line in markdown.splitlines() if not line.startswith("![")]
+
+    def level(line: str) -> int:  # 0 for text
+        return len(line) - len(line.lstrip("#"))
+
+    kept: list[str] = []
+    fenced = False  # inside a code block, where `#` starts no heading
+    for i, line in enumerate(lines):
+        fenced ^= line.startswith("```")
+        below = next((later for later in lines[i + 1 :] if later.strip()), "#")
+        if not fenced and level(line) and 0 < level(below) <= level(line):
+            continue  # a heading whose section is now empty
+        if not line.strip() and kept and not kept[-1].strip():
+            continue  # the blank line a dropped heading or plot leaves beside another
+        kept.append(line)
+    return "\n".join(kept)
 
 
 def _write_lm_eval_tasks(args: argparse.Namespace) -> Path:

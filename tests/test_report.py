@@ -190,7 +190,18 @@ def test_report_markdown_prints_the_tables_without_the_plots(tmp_path):
     assert proc.returncode == 0
     written = (d / "report.md").read_text()
     assert "![" in written and "![" not in proc.stdout
-    assert proc.stdout.splitlines() == [
-        line for line in written.splitlines() if not line.startswith("![")
-    ]
+    kept = set(proc.stdout.splitlines())
+    assert kept <= set(written.splitlines())
     assert "| a | 0.500 [0.400, 0.600] |" in proc.stdout
+    # every table and line of text is kept; a heading goes only when only a plot was under it
+    for line in written.splitlines():
+        assert line in kept or line.startswith(("![", "#")) or not line.strip(), line
+
+
+def test_markdown_without_plots_drops_the_headings_left_empty():
+    from evals.cli import without_plots
+
+    text = "# R\n\n## Curves\n\n![c](c.png)\n\n## Verdicts\n\n| a |\n\n![r](r.png)\n\n## Last\n"
+    assert without_plots(text) == "# R\n\n## Verdicts\n\n| a |\n"
+    fence = "## Samples\n\n```\n# not a heading\n# nor this\n```\n"
+    assert without_plots(fence) == fence.rstrip("\n")
