@@ -26,7 +26,7 @@ from data_gen.records import MAX_ROWS
 from data_gen.tasks import ActionCounts
 from evals.catbench_run import CatbenchOptions
 from evals.metbench_run import MetbenchOptions
-from evals.precision import DTYPE_HELP
+from evals.precision import DTYPE_HELP, Dtype
 from rewards.functions import RewardSpec, check_names
 from train.default_model import TinyModelConfig
 
@@ -41,9 +41,7 @@ class ModelSection:
     )
     embedded: TinyModelConfig = field(default_factory=TinyModelConfig)
     revision: str = "main"
-    dtype: Literal["auto", "float32", "bfloat16", "float16"] = field(
-        default="auto", metadata={"help": DTYPE_HELP}
-    )
+    dtype: Dtype = field(default="auto", metadata={"help": DTYPE_HELP})
 
 
 @dataclass
