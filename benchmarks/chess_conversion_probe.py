@@ -17,7 +17,6 @@ import argparse
 import json
 import random
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -81,45 +80,23 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    import torch
-    from learning_per_cpu import load_recipe
-    from transformers import AutoModelForCausalLM, AutoTokenizer, get_scheduler
+    from warm_start_probe import recipe_model, trainer
 
-    from train.main import prepare_base_model
-
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg = load_recipe(args.config, args.set, tmp, args.seed)
-        base = prepare_base_model(cfg, Path(tmp), is_main=True)
-        tokenizer = AutoTokenizer.from_pretrained(base)
-        model = AutoModelForCausalLM.from_pretrained(base, dtype=torch.float32)
+    cfg, tokenizer, model = recipe_model(args.config, args.set, args.seed)
     options = cfg.warm_start.options
     batch = options["per_device_train_batch_size"]
     train = rows("train", args.steps * batch, args.seed)
     seen = {row["placement"] for row in train}
     check = [r for r in rows("test", 2 * args.checks, args.seed) if r["placement"] not in seen]
     check = check[: args.checks]
-    optimizer = torch.optim.AdamW(model.parameters(), lr=options["learning_rate"], weight_decay=0)
-    scheduler = get_scheduler(
-        options["lr_scheduler_type"],
-        optimizer,
-        num_warmup_steps=options["warmup_steps"],
-        num_training_steps=args.steps,
-    )
-    from warm_start_probe import encode
-
+    train_step, _ = trainer(model, tokenizer, options, args.steps)
     cpu0 = time.process_time()
     for step in range(args.steps):
-        x, y, mask = encode(tokenizer, train[step * batch : (step + 1) * batch])
-        loss = model(input_ids=x, attention_mask=mask, labels=y).loss
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        optimizer.step()
-        scheduler.step()
-        optimizer.zero_grad()
+        loss = train_step(train[step * batch : (step + 1) * batch])
         if (step + 1) % args.every == 0:
             point = {
                 "step": step + 1,
-                "loss": round(loss.item(), 4),
+                "loss": round(loss, 4),
                 "exact": segment_shares(model, tokenizer, check),
                 "cpu_min": round((time.process_time() - cpu0) / 60, 2),
             }

@@ -65,6 +65,51 @@ def exact_share(model, tokenizer, rows: list[dict], domains: list[str]) -> dict[
     return {d: round(sum(v) / len(v), 3) for d, v in sorted(right.items())}
 
 
+def recipe_model(config: str, sets: list[str], seed: int | None):
+    """The recipe's config with its base model (float32) and tokenizer, built as the run
+    builds them, in a folder removed afterwards."""
+    import torch
+    from learning_per_cpu import load_recipe
+    from transformers import AutoModelForCausalLM, AutoTokenizer
+
+    from train.main import prepare_base_model
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = load_recipe(config, sets, tmp, seed)
+        base = prepare_base_model(cfg, Path(tmp), is_main=True)
+        tokenizer = AutoTokenizer.from_pretrained(base)
+        model = AutoModelForCausalLM.from_pretrained(base, dtype=torch.float32)
+    return cfg, tokenizer, model
+
+
+def trainer(model, tokenizer, options: dict, steps: int):
+    """The warm start's optimizer and schedule over `steps`: a function that trains one step
+    on a batch of rows and returns its loss, and the scheduler."""
+    import torch
+    from transformers import get_scheduler
+
+    optimizer = torch.optim.AdamW(model.parameters(), lr=options["learning_rate"], weight_decay=0)
+    scheduler = get_scheduler(
+        options["lr_scheduler_type"],
+        optimizer,
+        num_warmup_steps=options["warmup_steps"],
+        num_training_steps=steps,
+        scheduler_specific_kwargs=options.get("lr_scheduler_kwargs") or {},
+    )
+
+    def step(rows: list[dict]) -> float:
+        x, y, mask = encode(tokenizer, rows)
+        loss = model(input_ids=x, attention_mask=mask, labels=y).loss
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        optimizer.step()
+        scheduler.step()
+        optimizer.zero_grad()
+        return loss.item()
+
+    return step, scheduler
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", required=True)
@@ -80,18 +125,9 @@ def main() -> None:
     )
     args = parser.parse_args()
 
-    import torch
-    from learning_per_cpu import load_recipe
-    from transformers import AutoModelForCausalLM, AutoTokenizer, get_scheduler
-
-    from train.main import prepare_base_model
     from train.stages import check_tasks, task_pool, warm_start_rows
 
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg = load_recipe(args.config, args.set, tmp, args.seed)
-        base = prepare_base_model(cfg, Path(tmp), is_main=True)
-        tokenizer = AutoTokenizer.from_pretrained(base)
-        model = AutoModelForCausalLM.from_pretrained(base, dtype=torch.float32)
+    cfg, tokenizer, model = recipe_model(args.config, args.set, args.seed)
     w = cfg.warm_start
     options = w.options
     batch = options["per_device_train_batch_size"]
@@ -102,29 +138,16 @@ def main() -> None:
         tasks = check_tasks(replace(cfg, warm_start=replace(cfg.warm_start, check_actions=n)), pool)
         checks[n] = ([pool.sft_row(t) for t in tasks], [t["domain"] for t in tasks])
 
-    optimizer = torch.optim.AdamW(model.parameters(), lr=options["learning_rate"], weight_decay=0)
-    scheduler = get_scheduler(
-        options["lr_scheduler_type"],
-        optimizer,
-        num_warmup_steps=options["warmup_steps"],
-        num_training_steps=w.steps,
-        scheduler_specific_kwargs=options.get("lr_scheduler_kwargs") or {},
-    )
+    train_step, scheduler = trainer(model, tokenizer, options, w.steps)
     every = args.every or w.check_every
     cpu0, wall0 = time.process_time(), time.time()
     for step in range(w.steps):
-        x, y, mask = encode(tokenizer, rows[step * batch : (step + 1) * batch])
-        loss = model(input_ids=x, attention_mask=mask, labels=y).loss
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        optimizer.step()
-        scheduler.step()
-        optimizer.zero_grad()
+        loss = train_step(rows[step * batch : (step + 1) * batch])
         if (step + 1) % every == 0:
             point = {
                 "step": step + 1,
                 "lr": round(scheduler.get_last_lr()[0], 6),
-                "loss": round(loss.item(), 4),
+                "loss": round(loss, 4),
                 "exact": {
                     n: exact_share(model, tokenizer, check_rows, names)
                     for n, (check_rows, names) in checks.items()
