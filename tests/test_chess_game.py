@@ -240,6 +240,28 @@ def test_the_trace_writes_each_move_then_its_board_and_corruption_costs():
             assert CHESS.scorer.trace(corrupted, task) == score, bad
 
 
+def test_the_embedded_tokenizer_is_the_same_in_every_process():
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from train.default_model import build_tokenizer; "
+        "print(build_tokenizer(512, ['shell', 'chess']).backend_tokenizer.to_str())"
+    )
+    vocabs = [
+        subprocess.run(
+            [sys.executable, "-c", code],
+            env={**os.environ, "PYTHONHASHSEED": seed},
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        for seed in ("1", "2", "3")
+    ]
+    assert vocabs[0] and vocabs[0] == vocabs[1] == vocabs[2]
+
+
 def test_the_embedded_tokenizer_writes_each_fen_character_and_each_move_square_as_a_token():
     from train.default_model import build_tokenizer
 

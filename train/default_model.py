@@ -114,7 +114,11 @@ def build_tokenizer(vocab_size: int, names: Sequence[str], whole_numbers: bool =
 
     splits = "|".join(filter(None, (get_domain(n).tokenizer_split for n in names)))
     single = [pre_tokenizers.Split(Regex(splits), behavior="isolated")] if splits else []
-    words = sorted({w for n in names for w in get_domain(n).tokenizer_words}, key=len)[::-1]
+    # longest first (an alternation takes the first match), ties by name: the same ids in every
+    # process, whatever its hash seed
+    words = sorted(
+        {w for n in names for w in get_domain(n).tokenizer_words}, key=lambda w: (-len(w), w)
+    )
     if words:  # ByteLevel's own regex would split a word's letters from its digits
         word = "|".join(map(re.escape, words))
         pieces = [
