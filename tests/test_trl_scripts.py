@@ -68,7 +68,7 @@ def test_trl_sft_then_trl_grpo_with_the_rewards_by_dotted_path(exported, tiny_mo
     sft = tmp_path / "sft"
     proc = _trl(
         "sft", tiny_model, exported, sft,
-        "--max_steps", "300",  # about 15 s: enough for answers that are sometimes right
+        "--max_steps", "120",  # enough for answers that are sometimes right
         "--learning_rate", "5e-3",
         "--per_device_train_batch_size", "16",
         script=True,  # what `trl sft` runs (the `trl` launcher itself is run for grpo below)
