@@ -48,25 +48,15 @@ def rows(split: str, n: int, seed: int) -> list[dict]:
 def segment_shares(model, tokenizer, check: list[dict]) -> dict[str, float]:
     """Teacher-forced share of `check` rows whose pieces, answer and whole completion are
     each the argmax at every token."""
-    import torch
-    from warm_start_probe import encode
+    from warm_start_probe import teacher_forced
 
     marker = tokenizer("\nFINAL ANSWER:")["input_ids"][-1]  # the `:` that ends the marker
     right = {"pieces": 0, "answer": 0, "whole": 0}
-    model.eval()
-    with torch.no_grad():
-        for i in range(0, len(check), 64):
-            x, y, mask = encode(tokenizer, check[i : i + 64])
-            pred = model(input_ids=x, attention_mask=mask).logits[:, :-1].argmax(-1)
-            target, inputs = y[:, 1:], x[:, 1:]
-            for p, t, tokens in zip(pred, target, inputs, strict=True):
-                scored = t != -100
-                split = int((tokens == marker).nonzero()[-1])  # the answer follows it
-                ok = (p == t) | ~scored
-                right["pieces"] += bool(ok[:split].all())
-                right["answer"] += bool(ok[split:].all())
-                right["whole"] += bool(ok.all())
-    model.train()
+    for ok, tokens in teacher_forced(model, tokenizer, check):
+        split = int((tokens == marker).nonzero()[-1])  # the answer follows it
+        right["pieces"] += bool(ok[:split].all())
+        right["answer"] += bool(ok[split:].all())
+        right["whole"] += bool(ok.all())
     return {k: round(v / len(check), 3) for k, v in right.items()}
 
 

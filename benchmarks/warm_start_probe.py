@@ -47,21 +47,28 @@ def encode(tokenizer, rows: list[dict]):
     return x, y, mask
 
 
-def exact_share(model, tokenizer, rows: list[dict], domains: list[str]) -> dict[str, float]:
-    """Per domain, the share of rows whose whole completion is the teacher-forced argmax."""
+def teacher_forced(model, tokenizer, rows: list[dict]):
+    """Per row, whether each token is the argmax given the oracle prefix (True where nothing
+    is scored), and the tokens it predicts, in the same positions."""
     import torch
 
-    right: dict[str, list[bool]] = {}
     model.eval()
-    with torch.no_grad():
-        for i in range(0, len(rows), 64):
-            x, y, mask = encode(tokenizer, rows[i : i + 64])
-            pred = model(input_ids=x, attention_mask=mask).logits[:, :-1].argmax(-1)
-            target = y[:, 1:]
-            good = ((pred == target) | (target == -100)).all(1).tolist()
-            for domain, ok in zip(domains[i : i + 64], good, strict=True):
-                right.setdefault(domain, []).append(ok)
-    model.train()
+    try:
+        with torch.no_grad():
+            for i in range(0, len(rows), 64):
+                x, y, mask = encode(tokenizer, rows[i : i + 64])
+                pred = model(input_ids=x, attention_mask=mask).logits[:, :-1].argmax(-1)
+                target = y[:, 1:]
+                yield from zip((pred == target) | (target == -100), x[:, 1:], strict=True)
+    finally:
+        model.train()
+
+
+def exact_share(model, tokenizer, rows: list[dict], domains: list[str]) -> dict[str, float]:
+    """Per domain, the share of rows whose whole completion is the teacher-forced argmax."""
+    right: dict[str, list[bool]] = {}
+    for domain, (ok, _) in zip(domains, teacher_forced(model, tokenizer, rows), strict=True):
+        right.setdefault(domain, []).append(bool(ok.all()))
     return {d: round(sum(v) / len(v), 3) for d, v in sorted(right.items())}
 
 
