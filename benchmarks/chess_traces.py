@@ -53,16 +53,15 @@ def trace_errors(rows: list[dict], tasks: list[dict]) -> dict:
             want = metbench.squares(task["target"])
             squares += sum(a == b for a, b in zip(got, want, strict=True))
             fen = metbench.parse_chess_fen(row["response"])
-            own = "/".join(rank_fen("".join(r[1:])) for r in ranks)
-            converted += fen is not None and fen.split()[0] == own
+            placement = None if fen is None else fen.split()[0]
+            own = [rank_fen("".join(r[1:])) for r in ranks]
+            converted += placement == "/".join(own)
             under = [r.split(" ") for r in lines[BLOCK * (last + 1) : BLOCK * (last + 1) + 8]]
             if [r[0] for r in under] == [r[0] for r in ranks] and all(len(r) == 2 for r in under):
                 written_pieces = [r[1].removesuffix("/") for r in under]
                 pieces += 1
-                own_pieces += sum(
-                    a == b for a, b in zip(written_pieces, own.split("/"), strict=True)
-                )
-                joined += fen is not None and fen.split()[0] == "/".join(written_pieces)
+                own_pieces += sum(a == b for a, b in zip(written_pieces, own, strict=True))
+                joined += placement == "/".join(written_pieces)
         metrics = metbench.score_chess(row["target"], row["response"], row["initial_state"])
         valid += not metrics["invalid_pred"]
     return {
