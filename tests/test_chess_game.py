@@ -282,14 +282,17 @@ def test_the_embedded_tokenizer_writes_each_fen_character_and_each_move_square_a
             assert tokenizer.decode(ids) == line
 
 
-def test_the_trace_analysis_scores_the_oracle_fully_and_finds_a_wrong_move():
-    import importlib.util
+def _benchmark(name: str, monkeypatch):
+    """A script of benchmarks/ as a module, with benchmarks/ on the path as when it runs."""
+    import importlib
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "chess_traces.py"
-    spec = importlib.util.spec_from_file_location("chess_traces", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    return importlib.import_module(name)
+
+
+def test_the_trace_analysis_scores_the_oracle_fully_and_finds_a_wrong_move(monkeypatch):
+    module = _benchmark("chess_traces", monkeypatch)
     tasks = _layout_tasks()[:10]
     rows = [
         {"response": CHESS.write_trace(t), "target": t["target"], "initial_state": t["states"][0]}
@@ -320,47 +323,34 @@ def test_the_trace_analysis_scores_the_oracle_fully_and_finds_a_wrong_move():
     assert figures["pieces_convert_own_rows"] == round(1 - 1 / 80, 3)
 
 
-def test_the_conversion_probe_scores_its_segments_apart():
-    import importlib.util
-    import sys
-    from pathlib import Path
-
+def test_the_conversion_probe_scores_its_segments_apart(monkeypatch):
     import torch
 
     from train.default_model import build_tokenizer
 
-    benchmarks = Path(__file__).resolve().parent.parent / "benchmarks"
-    sys.path.insert(0, str(benchmarks))
-    try:
-        spec = importlib.util.spec_from_file_location(
-            "chess_conversion_probe", benchmarks / "chess_conversion_probe.py"
-        )
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        rows = module.rows("test", 12, 0)
-        assert rows == module.rows("test", 12, 0)  # the same boards for the same seed
-        assert len({r["placement"] for r in rows}) > 1
-        tokenizer = build_tokenizer(512, ["chess"])
-        colon = tokenizer("\nFINAL ANSWER:")["input_ids"][-1]
+    module = _benchmark("chess_conversion_probe", monkeypatch)
+    rows = module.rows("test", 12, 0)
+    assert rows == module.rows("test", 12, 0)  # the same boards for the same seed
+    assert len({r["placement"] for r in rows}) > 1
+    tokenizer = build_tokenizer(512, ["chess"])
+    colon = tokenizer("\nFINAL ANSWER:")["input_ids"][-1]
 
-        class Oracle(torch.nn.Module):
-            """Puts the most weight on each next input token; after `:` only when `answer`."""
+    class Oracle(torch.nn.Module):
+        """Puts the most weight on each next input token; after `:` only when `answer`."""
 
-            def __init__(self, answer: bool) -> None:
-                super().__init__()
-                self.answer = answer
+        def __init__(self, answer: bool) -> None:
+            super().__init__()
+            self.answer = answer
 
-            def forward(self, input_ids, attention_mask):
-                nxt = torch.roll(input_ids, -1, dims=1)
-                if not self.answer:
-                    after = (input_ids == colon).long().cumsum(1) > 0
-                    nxt = torch.where(after, (nxt + 1) % len(tokenizer), nxt)
-                logits = torch.nn.functional.one_hot(nxt, len(tokenizer)).float()
-                return type("Out", (), {"logits": logits})()
+        def forward(self, input_ids, attention_mask):
+            nxt = torch.roll(input_ids, -1, dims=1)
+            if not self.answer:
+                after = (input_ids == colon).long().cumsum(1) > 0
+                nxt = torch.where(after, (nxt + 1) % len(tokenizer), nxt)
+            logits = torch.nn.functional.one_hot(nxt, len(tokenizer)).float()
+            return type("Out", (), {"logits": logits})()
 
-        shares = module.segment_shares(Oracle(answer=True), tokenizer, rows)
-        assert shares == {"pieces": 1.0, "answer": 1.0, "whole": 1.0}
-        shares = module.segment_shares(Oracle(answer=False), tokenizer, rows)
-        assert shares == {"pieces": 1.0, "answer": 0.0, "whole": 0.0}
-    finally:
-        sys.path.remove(str(benchmarks))
+    shares = module.segment_shares(Oracle(answer=True), tokenizer, rows)
+    assert shares == {"pieces": 1.0, "answer": 1.0, "whole": 1.0}
+    shares = module.segment_shares(Oracle(answer=False), tokenizer, rows)
+    assert shares == {"pieces": 1.0, "answer": 0.0, "whole": 0.0}
