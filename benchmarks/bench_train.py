@@ -12,12 +12,14 @@ same number of tokens.
    up (`evals.precision`: bfloat16 weights for GRPO, autocast for the full-parameter SFT, the
    static KV cache), each step's speed-up over the first printed beside it (target on
    SmolLM2: >= 2x for both). `--skip-plain` leaves out the plain loops.
+4. `--merged-generation`: each dtype's GRPO step again with rollouts from a merged copy of
+   the policy (`grpo.merged_generation`), its speed-up over the first dtype beside it.
 Run: python benchmarks/bench_train.py [--steps 20] [--batch 32]
      python benchmarks/bench_train.py --model smollm2-135m-instruct --skip-sft --steps 5 \
          --batch 8 --actions 3 --completion-length 64 --min-new-tokens 64
      python benchmarks/bench_train.py --model smollm2-135m-instruct --skip-plain --steps 5 \
          --batch 8 --actions 10 --completion-length 160 --min-new-tokens 160 \
-         --dtypes float32 auto
+         --dtypes float32 auto --merged-generation
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from pathlib import Path
 import torch
 
 from evals.precision import DTYPES, choose, generation_options, hidden_size, torch_dtype
+from train.merged_generation import generate_from_merged_copy
 
 
 def main() -> None:
@@ -45,6 +48,11 @@ def main() -> None:
     parser.add_argument("--min-new-tokens", type=int, default=0)
     parser.add_argument("--dtypes", nargs="+", choices=DTYPES, default=["float32"])
     parser.add_argument("--skip-plain", action="store_true")
+    parser.add_argument(
+        "--merged-generation",
+        action="store_true",
+        help="each dtype's GRPO step again, rollouts from a merged copy (grpo.merged_generation)",
+    )
     args = parser.parse_args()
 
     from datasets import Dataset
@@ -133,8 +141,9 @@ def main() -> None:
 
     lora = LoraConfig(r=16, lora_alpha=32, target_modules="all-linear", task_type="CAUSAL_LM")
 
-    def trl_grpo(dtype: str) -> float:
-        """LoRA GRPO: the base model in `dtype`, the adapters in float32."""
+    def trl_grpo(dtype: str, merged: bool = False) -> float:
+        """LoRA GRPO: the base model in `dtype`, the adapters in float32; rollouts from a
+        merged copy where `merged`."""
         timer = Timer()
         generation = {**generation_options(device, dtype), **length}
         grpo = GRPOTrainer(
@@ -157,6 +166,8 @@ def main() -> None:
             ),
             callbacks=[timer],
         )
+        if merged:
+            generate_from_merged_copy(grpo.model)
         grpo.train()
         return median(timer.times)
 
@@ -228,9 +239,12 @@ def main() -> None:
 
     precisions = [choose(d, device, width) for d in args.dtypes]
     steps = {}
+    merged_steps = {}
     for p in precisions:
         sft_s = None if args.skip_sft else trl_sft(p.dtype)
         steps[p.dtype] = (sft_s, trl_grpo(p.dtype))
+        if args.merged_generation:
+            merged_steps[p.dtype] = trl_grpo(p.dtype, merged=True)
     rng = random.Random(0)
     plain_sft = None if args.skip_sft or args.skip_plain else plain_sft_step(rng)
     plain_grpo = None if args.skip_plain else plain_grpo_step(rng)
@@ -246,6 +260,12 @@ def main() -> None:
         if sft_s is not None:
             line += f" SFT step {sft_s:.3f} s ({steps[first][0] / sft_s:.2f}x {first});"
         line += f" GRPO step {grpo_s:.3f} s ({steps[first][1] / grpo_s:.2f}x {first})"
+        if p.dtype in merged_steps:
+            merged_s = merged_steps[p.dtype]
+            line += (
+                f"; GRPO step, merged generation {merged_s:.3f} s "
+                f"({steps[first][1] / merged_s:.2f}x {first})"
+            )
         print(line)
     trl_sft_s, trl_grpo_s = steps[first]
     if plain_sft is not None:

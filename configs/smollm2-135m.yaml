@@ -40,6 +40,7 @@ grpo:
   num_iterations: 2
   save_steps: 5
   actions: "10"
+  merged_generation: true  # rollouts without the LoRA operators: 1.7x a GRPO step (precision.md)
 lora: {r: 16, lora_alpha: 32, target_modules: all-linear}
 curriculum: {enabled: false}
 rewards:

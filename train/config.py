@@ -308,6 +308,9 @@ class GRPOSection:
     # each generation batch holds one domain's prompts (drawn by weight): without vLLM, TRL
     # decodes a batch until its longest completion ends, so mixed batches wait for chess
     one_domain_batches: bool = False
+    # rollouts from a plain copy holding base + LoRA, merged before each generate: no adapter
+    # operators in the decode steps (train/merged_generation.py)
+    merged_generation: bool = False
     trl: dict[str, Any] = pass_through("trl.GRPOConfig")  # noqa: RUF009
 
     def validate(self) -> None:

@@ -25,6 +25,7 @@ from train.config import TrainConfig
 from train.curriculum import Curriculum, CurriculumCallback
 from train.data import TaskPool, image_columns, sft_rows, stream
 from train.hooks import EvalHook
+from train.merged_generation import generate_from_merged_copy
 
 # checkpoint files only a resumed trainer reads (not part of a saved adapter)
 RESUME_ONLY = ("optimizer.pt", "scheduler.pt", "rng_state*.pth")
@@ -444,6 +445,8 @@ def build_grpo_trainer(
         callbacks=callbacks,
     )
     hook.trainer = trainer
+    if g.merged_generation:
+        generate_from_merged_copy(trainer.model)
     return trainer
 
 
