@@ -10,14 +10,17 @@ decode of the same prompts (MET-Bench shell prompts under the model's chat templ
 number of new tokens) for each `--dtypes` entry as the evals and GRPO generate with it
 (`evals.precision`: `auto` is bfloat16 with a static KV cache on a CPU that computes
 bfloat16 natively), today's float32 path first. `--profile` prints the operators that take
-the decode time.
+the decode time; `--lora` times each dtype again under GRPO's LoRA adapters and with
+the rollouts from a merged copy (`grpo.merged_generation`), the adapters' cost per step.
 Target (SmolLM2-135M on 2 CPU cores): a decode step within 2x of the float32 floor.
-Run: python benchmarks/bench_decode.py [--model smollm2-135m-instruct] [--batch 16 64]
+Run: python benchmarks/bench_decode.py [--model smollm2-135m-instruct] [--batch 16 64] [--lora]
 """
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
+from typing import Any
 
 import torch
 from timing import best_of
@@ -36,6 +39,30 @@ def machine() -> tuple[dict[torch.dtype, float], float]:
     return flops, read
 
 
+def variants(model: Any, lora: bool) -> Iterator[tuple[str, Any]]:
+    """The model as loaded; with `lora`, the same under LoRA adapters as GRPO trains them
+    (r16 on every linear layer, float32, B moved off zero) and then with its rollouts routed
+    through a merged copy (`grpo.merged_generation`)."""
+    yield "as loaded", model
+    if not lora:
+        return
+    from peft import LoraConfig, get_peft_model
+
+    from train.merged_generation import generate_from_merged_copy
+
+    config = LoraConfig(r=16, lora_alpha=32, target_modules="all-linear", task_type="CAUSAL_LM")
+    policy = get_peft_model(model, config)  # wraps `model` in place: it comes last
+    with torch.no_grad():
+        for name, p in policy.named_parameters():
+            if "lora_" in name:
+                p.data = p.data.float()
+                if "lora_B" in name:
+                    p.normal_(0, 0.02)
+    yield "LoRA adapters (PEFT)", policy
+    generate_from_merged_copy(policy)
+    yield "LoRA adapters, rollouts from the merged copy", policy
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", default="smollm2-135m-instruct")
@@ -43,6 +70,9 @@ def main() -> None:
     parser.add_argument("--new-tokens", type=int, default=64)
     parser.add_argument("--dtypes", nargs="+", choices=DTYPES, default=["float32", "auto"])
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument(
+        "--lora", action="store_true", help="also under LoRA adapters and from a merged copy"
+    )
     args = parser.parse_args()
 
     from transformers import AutoConfig, AutoModelForCausalLM, AutoTokenizer
@@ -79,37 +109,39 @@ def main() -> None:
             f"{args.model} in {precision.dtype} ({precision.why}; {params / 1e6:.1f}M "
             f"parameters, {weight_bytes / 1e6:.0f} MB), generate options {options or 'none'}"
         )
-        for batch in args.batch:
-            enc = tok(texts[:batch], return_tensors="pt", padding=True)
-            prompt_tokens = int(enc["attention_mask"].sum())
+        for label, generator in variants(model, args.lora):
+            print(f" {label}:")
+            for batch in args.batch:
+                enc = tok(texts[:batch], return_tensors="pt", padding=True)
+                prompt_tokens = int(enc["attention_mask"].sum())
 
-            def run(new: int, enc=enc, model=model, options=options) -> None:
-                with torch.inference_mode():
-                    model.generate(
-                        **enc,
-                        max_new_tokens=new,
-                        min_new_tokens=new,
-                        do_sample=False,
-                        pad_token_id=tok.pad_token_id,
-                        **options,
-                    )
+                def run(new: int, enc=enc, generator=generator, options=options) -> None:
+                    with torch.inference_mode():
+                        generator.generate(
+                            **enc,
+                            max_new_tokens=new,
+                            min_new_tokens=new,
+                            do_sample=False,
+                            pad_token_id=tok.pad_token_id,
+                            **options,
+                        )
 
-            prefill = best_of(lambda: run(1), 3, warmup=True)
-            total = best_of(lambda: run(args.new_tokens), 2, warmup=True)
-            decode = (total - prefill) / (args.new_tokens - 1)
-            first.setdefault(batch, decode)
+                prefill = best_of(lambda: run(1), 3, warmup=True)
+                total = best_of(lambda: run(args.new_tokens), 2, warmup=True)
+                decode = (total - prefill) / (args.new_tokens - 1)
+                first.setdefault(batch, decode)
 
-            step_flops = 2 * params * batch / 1e9
-            fp32_floor = max(params * 4 / read / 1e9, step_flops / flops[torch.float32])
-            own = flops.get(dtype, flops[torch.float32])
-            own_floor = max(weight_bytes / read / 1e9, step_flops / own)
-            print(
-                f"  batch {batch:3d}: prefill {prompt_tokens} tokens {prefill:.2f} s; decode "
-                f"{batch / decode:.0f} tokens/s, {decode * 1e3:.0f} ms/step = "
-                f"{decode / fp32_floor:.1f}x the float32 floor {fp32_floor * 1e3:.0f} ms "
-                f"(target <= 2x), {decode / own_floor:.1f}x its own {own_floor * 1e3:.0f} ms; "
-                f"{first[batch] / decode:.2f}x faster than {args.dtypes[0]}"
-            )
+                step_flops = 2 * params * batch / 1e9
+                fp32_floor = max(params * 4 / read / 1e9, step_flops / flops[torch.float32])
+                own = flops.get(dtype, flops[torch.float32])
+                own_floor = max(weight_bytes / read / 1e9, step_flops / own)
+                print(
+                    f"  batch {batch:3d}: prefill {prompt_tokens} tokens {prefill:.2f} s; decode "
+                    f"{batch / decode:.0f} tokens/s, {decode * 1e3:.0f} ms/step = "
+                    f"{decode / fp32_floor:.1f}x the float32 floor {fp32_floor * 1e3:.0f} ms "
+                    f"(target <= 2x), {decode / own_floor:.1f}x its own {own_floor * 1e3:.0f} ms; "
+                    f"{first[batch] / decode:.2f}x faster than {args.dtypes[0]}"
+                )
         if args.profile:
             from torch.profiler import ProfilerActivity, profile
 

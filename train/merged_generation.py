@@ -2,7 +2,8 @@
 
 Without vLLM, TRL generates through the PEFT model, whose LoRA wrappers add several small
 operators to every linear layer of every decode step: SmolLM2-135M in bfloat16 with a static
-cache decodes a batch of 8 in 64 ms a step with adapters and 42 ms without. The copy is
+cache decodes a batch of 32 in 202 ms a step under adapters and 106 ms from the copy
+(`benchmarks/bench_decode.py --lora`). The copy is
 merged again from the live adapters before each `generate` (one small matmul per layer), so
 rollouts sample from the policy being trained; the loss passes still run through PEFT.
 """
