@@ -144,12 +144,15 @@ def test_the_export_is_the_trainers_own_grpo_prompt_stream(name, tmp_path, monke
     handed = {}
 
     class Trainer:  # records what the training code hands TRL's trainer
+        model = None  # no weights: nothing to merge for generation
+
         def __init__(self, **kwargs):
             handed.update(kwargs)
 
     monkeypatch.setattr(trl, "GRPOTrainer", Trainer)
     monkeypatch.setattr(stages, "processing_class", lambda policy: None)
     monkeypatch.setattr(stages, "EvalHook", lambda *a, **k: SimpleNamespace(trainer=None))
+    monkeypatch.setattr(stages, "generate_from_merged_copy", lambda policy: None)
     pool = stages.task_pool(cfg)
     curriculum = stages.Curriculum(cfg.curriculum) if cfg.curriculum.enabled else None
     stages.build_grpo_trainer(cfg, "policy", pool, tmp_path / "run", "cpu", curriculum)
