@@ -3,9 +3,9 @@
 Without vLLM, TRL generates through the PEFT model, whose LoRA wrappers add several small
 operators to every linear layer of every decode step: SmolLM2-135M in bfloat16 with a static
 cache decodes a batch of 32 in 202 ms a step under adapters and 106 ms from the copy
-(`benchmarks/bench_decode.py --lora`). The copy is
-merged again from the live adapters before each `generate` (one small matmul per layer), so
-rollouts sample from the policy being trained; the loss passes still run through PEFT.
+(`benchmarks/bench_decode.py --lora`). The copy is merged again from the live adapters
+before each `generate` (one small matmul per layer), so rollouts sample from the policy being
+trained; the loss passes still run through PEFT.
 """
 
 from __future__ import annotations
@@ -43,11 +43,11 @@ def generate_from_merged_copy(policy: Any) -> Any:
     def generate(*args: Any, **kwargs: Any) -> Any:
         with torch.no_grad():
             for name, layer in layers.items():
-                weight = layer.base_layer.weight.float()
+                merged = layer.base_layer.weight.float()
                 for adapter in layer.active_adapters:
                     if adapter in layer.lora_A:
-                        weight = weight + layer.get_delta_weight(adapter).float()
-                targets[name].weight.copy_(weight)
+                        merged = merged + layer.get_delta_weight(adapter).float()
+                targets[name].weight.copy_(merged)
         return copy.generate(*args, **kwargs)
 
     policy.generate = generate
