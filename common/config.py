@@ -299,10 +299,16 @@ def from_namespace(cls: type[T], namespace: argparse.Namespace) -> T:
     return _built(cls, values)
 
 
-def config_changes(stored: dict, current: dict, may_change: Iterable[str] = ()) -> list[str]:
+def config_changes(
+    stored: dict, current: dict, may_change: Iterable[str] = (), defaults: dict | None = None
+) -> list[str]:
     """Top-level keys whose values differ between a stored run config and the current one
-    (after a JSON round trip); `may_change` lists keys, or `section.key`s, that may differ."""
+    (after a JSON round trip); `may_change` lists keys, or `section.key`s, that may differ.
+    A key the stored config lacks reads as its value in `defaults` (an option added since
+    the run was stored, at its default, is no change)."""
     current = json.loads(json.dumps(current))
+    if defaults is not None:
+        stored = _filled(stored, json.loads(json.dumps(defaults)))
     allowed = set(may_change)
 
     def strip(config: dict, key: str) -> object:
@@ -313,3 +319,14 @@ def config_changes(stored: dict, current: dict, may_change: Iterable[str] = ()) 
 
     keys = sorted(set(stored) | set(current))
     return [k for k in keys if k not in allowed and strip(stored, k) != strip(current, k)]
+
+
+def _filled(config: dict, defaults: dict) -> dict:
+    """`config` with the keys it lacks taken from `defaults`, in nested sections too."""
+    out = dict(config)
+    for key, value in defaults.items():
+        if key not in out:
+            out[key] = value
+        elif isinstance(out[key], dict) and isinstance(value, dict):
+            out[key] = _filled(out[key], value)
+    return out

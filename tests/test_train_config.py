@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -389,3 +390,18 @@ def test_set_overrides_a_key_with_the_files_checks(tmp_path, capsys):
 def test_a_bad_warm_start_phase_is_a_one_line_config_error(sets, message):
     with pytest.raises(ConfigError, match=message):
         load_config(ROOT / "configs" / "quickstart.yaml", sets)
+
+
+def test_an_option_added_since_a_run_was_stored_is_no_change_at_its_default():
+    from dataclasses import asdict
+
+    from common.config import config_changes
+
+    defaults = asdict(TrainConfig())
+    current = asdict(load_config(ROOT / "configs" / "quickstart.yaml"))
+    stored = json.loads(json.dumps(current))
+    del stored["model"]["embedded"]["rotary_fraction"]  # a run stored before the option existed
+    assert config_changes(stored, current) == ["model"]
+    assert config_changes(stored, current, defaults=defaults) == []
+    current["model"]["embedded"]["rotary_fraction"] = 0.5
+    assert config_changes(stored, current, defaults=defaults) == ["model"]

@@ -51,7 +51,9 @@ def check_run_dir(out: Path, cfg: TrainConfig, resume: bool, control: str | None
             raise ConfigError(f"{out} already holds a run; use --resume or another --output-dir")
         # where the folder is is not part of the run: a copied or moved run folder resumes
         may_change = ["grpo.steps", "output_dir"]
-        changed = config_changes(read_json_object(stored), asdict(cfg), may_change)
+        changed = config_changes(
+            read_json_object(stored), asdict(cfg), may_change, asdict(TrainConfig())
+        )
         if changed:
             raise ConfigError(
                 f"--resume with a changed config ({', '.join(changed)}); only "
