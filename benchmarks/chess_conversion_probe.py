@@ -48,7 +48,7 @@ def rows(split: str, n: int, seed: int) -> list[dict]:
 def segment_shares(model, tokenizer, check: list[dict]) -> dict[str, float]:
     """Teacher-forced share of `check` rows whose pieces, answer and whole completion are
     each the argmax at every token."""
-    from warm_start_probe import teacher_forced
+    from train.torch_loop import teacher_forced
 
     marker = tokenizer("\nFINAL ANSWER:")["input_ids"][-1]  # the `:` that ends the marker
     right = {"pieces": 0, "answer": 0, "whole": 0}
@@ -70,7 +70,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    from warm_start_probe import recipe_model, trainer
+    from warm_start_probe import recipe_model
+
+    from train.torch_loop import trainer
 
     cfg, tokenizer, model = recipe_model(args.config, args.set, args.seed)
     options = cfg.warm_start.options

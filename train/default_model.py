@@ -35,6 +35,16 @@ class TinyModelConfig:
         },
     )
     seed: Seed = field(default=0, metadata={"help": "initialisation seed"})
+    skills_steps: int = field(
+        default=0,
+        metadata={
+            "help": "pretrain the built model on generic synthetic skills (no domain data) "
+            "for this many steps before the warm start; 0: off (train.skills_base)"
+        },
+    )
+    skills_lines: int = field(
+        default=25, metadata={"help": "the most numbered lines a skills row grows to"}
+    )
     # A vision-language model instead: a SigLIP-style encoder, trained from scratch like the
     # decoder, feeding the decoder through a LLaVA projector.
     vision: bool = field(default=False, metadata={"help": "build the tiny VLM (LLaVA-style)"})
@@ -52,12 +62,16 @@ class TinyModelConfig:
         check_range("model.intermediate_size", self.intermediate_size, 8, 16384)
         check_range("model.vocab_size", self.vocab_size, 300, 65536)
         check_range("model.max_positions", self.max_positions, 128, 65536)
+        check_range("model.embedded.skills_steps", self.skills_steps, 0, 1_000_000)
+        check_range("model.embedded.skills_lines", self.skills_lines, 1, 99)
         from common.errors import ConfigError
 
         if not 0 <= self.rotary_fraction <= 1:
             raise ConfigError(
                 f"model.embedded.rotary_fraction must be in [0, 1], got {self.rotary_fraction}"
             )
+        if self.vision and self.skills_steps:
+            raise ConfigError("model.embedded.skills_steps is for the text model, not vision: true")
         if self.hidden_size % self.heads:
             raise ConfigError("model.hidden_size must be divisible by model.heads")
         check_range("model.embedded.image_size", self.image_size, 4, 1024)

@@ -117,6 +117,13 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
             names = [t.domain for t in cfg.data.tasks] + list(cfg.eval.domains)
             with atomic_path(path, directory=True) as tmp:
                 build_default_model(tmp, cfg.model.embedded, list(dict.fromkeys(names)))
+                if cfg.model.embedded.skills_steps:
+                    from train.skills_base import pretrain_skills
+
+                    embedded = cfg.model.embedded
+                    pretrain_skills(
+                        tmp, embedded.skills_steps, embedded.skills_lines, embedded.seed
+                    )
                 (tmp / COMPLETE).touch()
         return str(path)
     name = resolve_model(cfg.model.name)
