@@ -91,3 +91,14 @@ def test_table_takes_each_runs_last_eval_within_the_budget(tmp_path):
     assert "| a | final | 15.0 | 0.900 [0.850, 0.950] |" in at
     assert "| b | warm-start | 8.3 | 0.800 [0.750, 0.850] |" in at  # b's final is past 20
     assert compute_table([tmp_path / "missing"]) == []
+
+
+def test_a_run_from_a_skills_base_counts_the_seconds_the_base_took(tmp_path):
+    run = tmp_path / "run"
+    (run / "base-model").mkdir(parents=True)
+    (run / "base-model" / "skills.json").write_text(json.dumps({"cpu_s": 40.0, "wall_s": 21.0}))
+    point = Ledger(run).record("base", "base")
+    assert point["cpu_s"] >= 40.0 and point["wall_s"] >= 21.0
+    assert Ledger(tmp_path / "plain").record("base", "base")["cpu_s"] < 1.0
+    control = Ledger(run / "sft-control", start_from=run, label="base")
+    assert control.offset == (point["cpu_s"], point["wall_s"])  # not counted twice

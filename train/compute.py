@@ -4,7 +4,9 @@ recipes are compared by held-out accuracy per CPU-minute (`benchmarks/learning_p
 
 CPU seconds are the process's own (`time.process_time`, every thread: on 2 busy cores about
 twice the wall seconds). A resumed run adds its seconds to the last point the killed run
-recorded; the control (`DIR/sft-control/`) starts from the run's warm-start point.
+recorded; the control (`DIR/sft-control/`) starts from the run's warm-start point. A run
+whose base was pretrained on generic skills starts from the seconds that took
+(`DIR/base-model/skills.json`): it is training, done before this process's clock began.
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from common.files import write_json
+from common.files import read_json_object, write_json
 from evals.rundir import COMPUTE_FILE, CONTROL_DIR, compute_points
+from train.skills_base import REPORT
 
 
 class Clock:
@@ -58,11 +61,11 @@ class Ledger:
         if self.points:  # a resumed run continues from what the killed one recorded
             last = self.points[-1]
             self.offset = (last["cpu_s"], last["wall_s"])
-        else:  # the control continues from the run's warm-start point
-            start = (
-                [p for p in compute_points(start_from) if p["eval"] == label] if start_from else []
-            )
+        elif start_from:  # the control continues from the run's warm-start point
+            start = [p for p in compute_points(start_from) if p["eval"] == label]
             self.offset = (start[-1]["cpu_s"], start[-1]["wall_s"]) if start else (0.0, 0.0)
+        else:
+            self.offset = base_seconds(Path(folder))
         self.clock0 = CLOCK.read()
 
     def record(self, stage: str, eval_name: str | None = None, **extra) -> dict:
@@ -79,6 +82,15 @@ class Ledger:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         write_json(self.path, {"points": self.points})
         return point
+
+
+def base_seconds(folder: Path) -> tuple[float, float]:
+    """The CPU and wall seconds the run's skills base took to train, else zeros."""
+    report = folder / "base-model" / REPORT
+    if not report.exists():
+        return 0.0, 0.0
+    spent = read_json_object(report)
+    return float(spent.get("cpu_s", 0.0)), float(spent.get("wall_s", 0.0))
 
 
 _LEDGERS: dict[Path, Ledger] = {}

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import random
 import sys
+import time
 from pathlib import Path
 
 from common.files import write_json
@@ -52,8 +53,8 @@ def check_rows(words: list[str], lines: int) -> tuple[list[dict], list[str]]:
 
 def pretrain_skills(path: Path, steps: int, max_lines: int, seed: int) -> dict[str, float]:
     """Train the model saved in `path` on `steps` batches of skill rows and save it there,
-    with REPORT: the share of check rows per kind written exactly (teacher-forced argmax)
-    at 10 lines and at the most, which it returns."""
+    with REPORT: the training's CPU and wall seconds, and the share of check rows per kind
+    written exactly (teacher-forced argmax) at 10 lines and at the most, which it returns."""
     import torch
     from tqdm import tqdm
     from transformers import AutoModelForCausalLM, AutoTokenizer
@@ -62,6 +63,7 @@ def pretrain_skills(path: Path, steps: int, max_lines: int, seed: int) -> dict[s
 
     tokenizer = AutoTokenizer.from_pretrained(path)
     model = AutoModelForCausalLM.from_pretrained(path, dtype=torch.float32)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
     step, _ = trainer(model, tokenizer, {"learning_rate": LEARNING_RATE}, steps)
     words = value_words(tokenizer)
     done = 0
@@ -73,12 +75,16 @@ def pretrain_skills(path: Path, steps: int, max_lines: int, seed: int) -> dict[s
             done += 1
             bar.update()
             bar.set_postfix(loss=f"{loss:.3f}", lines=most, refresh=False)
+    spent = {
+        "cpu_s": round(time.process_time() - cpu0, 2),
+        "wall_s": round(time.perf_counter() - wall0, 2),
+    }
     exact = {}
     for lines in sorted({min(10, max_lines), max_lines}):
         rows, kinds = check_rows(words, lines)
         shares = exact_share(model, tokenizer, rows, kinds)
         exact.update({f"{kind}@{lines}": share for kind, share in shares.items()})
     model.save_pretrained(path)
-    write_json(path / REPORT, {"steps": steps, "max_lines": max_lines, "exact": exact})
+    write_json(path / REPORT, {"steps": steps, "max_lines": max_lines, **spent, "exact": exact})
     print(f"skills base: exact {exact}", file=sys.stderr, flush=True)
     return exact
