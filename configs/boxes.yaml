@@ -8,13 +8,19 @@
 # Base, warm start and every checkpoint are judged on 200 held-out boxes tasks at 10
 # operations and a sweep at 5 and 20 (100 each).
 base: quickstart.yaml
+model: {embedded: {skills_steps: 0}}  # as measured, without the quickstart's skills base
 output_dir: runs/boxes
 data:
   tasks: [{domain: boxes}]
 warm_start:
   steps: 1200
+  phases: []  # the quickstart's 1..20 phase and 20-swap checks are not measured here
+  actions: "1..10"
+  check_actions: 10
+  check_every: 50
 grpo:
   steps: 40
+  actions: "1..10"
   save_steps: 20
   max_completion_length: 256  # a boxes trace at 10 operations is about 220 tokens
 eval:

@@ -8,16 +8,21 @@
 # Base, warm start and every checkpoint are judged on 200 held-out chess tasks at 10 moves and
 # a sweep at 5 and 20 (100 each), by the official 64-square score.
 base: quickstart.yaml
+model: {embedded: {skills_steps: 0}}  # as measured, without the quickstart's skills base
 output_dir: runs/chess
 data:
   tasks: [{domain: chess}]
 warm_start:
   steps: 1200
+  phases: []  # the quickstart's 1..20 phase and 20-swap checks are not measured here
+  actions: "1..10"
+  check_actions: 10
   per_device_train_batch_size: 16
   check_every: 200  # a check at 10 moves writes 64 traces of about 1,000 tokens
   check_size: 64
 grpo:
   steps: 10
+  actions: "1..10"
   save_steps: 10
   max_completion_length: 1100  # a chess trace at 10 moves is up to about 1,030 tokens
 eval:

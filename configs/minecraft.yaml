@@ -9,11 +9,14 @@
 # Base, warm start and every checkpoint are judged on 500 held-out Minecraft tasks.
 base: quickstart.yaml
 output_dir: runs/minecraft
-model: {embedded: {whole_numbers: false}}  # as measured (docs/experiments/minecraft.md)
+model: {embedded: {whole_numbers: false, skills_steps: 0}}  # as measured (docs/experiments/minecraft.md)
 data:
   tasks: [{domain: minecraft}]
 warm_start:
   steps: 2000
+  phases: []  # the quickstart's 1..20 phase and 20-action checks are not measured here
+  actions: "1..10"
+  check_actions: 10
   first_steps: 0
   stop_accuracy: 0.9
   stop_on: trace
