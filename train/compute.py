@@ -18,6 +18,7 @@ from pathlib import Path
 
 from common.files import read_json_object, write_json
 from evals.rundir import COMPUTE_FILE, CONTROL_DIR, compute_points
+from train.config import BASE_DIR
 from train.skills_base import REPORT
 
 
@@ -86,7 +87,7 @@ class Ledger:
 
 def base_seconds(folder: Path) -> tuple[float, float]:
     """The CPU and wall seconds the run's skills base took to train, else zeros."""
-    report = folder / "base-model" / REPORT
+    report = folder / BASE_DIR / REPORT
     if not report.exists():
         return 0.0, 0.0
     spent = read_json_object(report)

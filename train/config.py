@@ -31,6 +31,7 @@ from rewards.functions import RewardSpec, check_names
 from train.default_model import TinyModelConfig
 
 EMBEDDED = "embedded"
+BASE_DIR = "base-model"  # where a run builds the embedded base, under its folder
 
 
 @dataclass

@@ -30,7 +30,7 @@ from common.files import (
 from evals.catbench_run import CatbenchOptions
 from evals.rundir import CONTROL_DIR
 from evals.summaries import load_summary
-from train.config import EMBEDDED, MAX_STEPS, TrainConfig, load_config
+from train.config import BASE_DIR, EMBEDDED, MAX_STEPS, TrainConfig, load_config
 
 
 def _eval_done(out: Path, name: str) -> bool:
@@ -109,7 +109,7 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
     from evals.models import is_vision_config, resolve_model
 
     if cfg.model.name == EMBEDDED:
-        path = out / "base-model"
+        path = out / BASE_DIR
         if is_main and not (path / COMPLETE).exists():
             from train.default_model import build_default_model
 
