@@ -4,7 +4,7 @@ import contextlib
 import io
 import os
 import subprocess
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -21,6 +21,16 @@ ROOT = Path(__file__).resolve().parent.parent
 # The real CaT-Bench questions, for the tests that need them: the file this variable names
 # (CI sets it), beside the recipe graphs and the authors' answers of the same release.
 CATBENCH_ENV = "STATETRACK_CATBENCH"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _own_base_store(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Skills bases the tests build go to a store of their own, not the user's."""
+    from train.base_store import STORE_ENV
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(STORE_ENV, str(tmp_path_factory.mktemp("bases")))
+        yield
 
 
 def run_main(main: Callable[[list[str]], int], *argv: str) -> subprocess.CompletedProcess:

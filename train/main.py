@@ -102,8 +102,9 @@ def check_writable(out: Path) -> None:
 
 
 def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
-    """The embedded default is built into DIR/base-model; any other name must resolve (GGUF
-    names to their cached conversion, see evals.models)."""
+    """The embedded default is built into DIR/base-model (its skills base from the store,
+    see train.base_store); any other name must resolve (GGUF names to their cached
+    conversion, see evals.models)."""
     from transformers import AutoConfig
 
     from evals.models import is_vision_config, resolve_model
@@ -111,19 +112,11 @@ def prepare_base_model(cfg: TrainConfig, out: Path, is_main: bool) -> str:
     if cfg.model.name == EMBEDDED:
         path = out / BASE_DIR
         if is_main and not (path / COMPLETE).exists():
-            from train.default_model import build_default_model
+            from train.base_store import base_domains, build_base
 
             shutil.rmtree(path, ignore_errors=True)  # a build older runs left unfinished
-            names = [t.domain for t in cfg.data.tasks] + list(cfg.eval.domains)
             with atomic_path(path, directory=True) as tmp:
-                build_default_model(tmp, cfg.model.embedded, list(dict.fromkeys(names)))
-                if cfg.model.embedded.skills_steps:
-                    from train.skills_base import pretrain_skills
-
-                    embedded = cfg.model.embedded
-                    pretrain_skills(
-                        tmp, embedded.skills_steps, embedded.skills_lines, embedded.seed
-                    )
+                build_base(cfg.model.embedded, base_domains(cfg), tmp)
                 (tmp / COMPLETE).touch()
         return str(path)
     name = resolve_model(cfg.model.name)
