@@ -13,12 +13,14 @@ import pytest
 from tests.conftest import ROOT, TINY, run_main
 from train import base_store, skills_base
 from train.base_store import (
+    BUILT_WITH,
     KEY,
     SHIPPED,
     STORE_ENV,
     WEIGHTS,
     base_domains,
     base_key,
+    built_with,
     entry_name,
 )
 from train.config import load_config
@@ -55,6 +57,9 @@ def test_the_rebuild_command_at_a_tiny_budget(tmp_path, monkeypatch):
     keys = [json.loads((e / KEY).read_text()) for e in entries]
     assert [k["model"]["seed"] for k in keys] == [0, 1]
     assert all(k["model"]["skills_steps"] == 2 for k in keys)
+    assert all(k[BUILT_WITH] == built_with() for k in keys)
+    named = [{n: v for n, v in k.items() if n not in ("files", BUILT_WITH)} for k in keys]
+    assert [entry_name(k) for k in named] == [e.name for e in entries]
     assert (entries[0] / WEIGHTS).read_bytes() != (entries[1] / WEIGHTS).read_bytes()
     # a run of the same config finds seed 1's entry and pretrains nothing
     monkeypatch.setattr(skills_base, "pretrain_skills", None)
@@ -130,11 +135,17 @@ def test_the_model_without_a_skills_base_uses_no_store(tmp_path, monkeypatch):
 @pytest.mark.parametrize("seed", SHIPPED_SEEDS)
 def test_the_shipped_entries_fit_the_quickstart(tmp_path, seed, no_pretraining):
     """Fails when the tokenizer, the model settings or the skills rows change: rebuild the
-    shipped entries with `make bases`."""
+    shipped entries with `make bases`. Skipped under another tokenizers release than the
+    one that built them."""
     import torch
     from safetensors.torch import load_file
     from transformers import AutoModelForCausalLM
 
+    tokenizers = built_with()["tokenizers"]
+    for entry in sorted(SHIPPED.iterdir()):
+        built = json.loads((entry / KEY).read_text())[BUILT_WITH]["tokenizers"]
+        if built != tokenizers:  # its tokenizer.json may differ; runs then build their own
+            pytest.skip(f"the shipped bases were built with tokenizers {built}, not {tokenizers}")
     cfg = load_config(QUICKSTART)
     config = dataclasses.replace(cfg.model.embedded, seed=seed)
     domains = base_domains(cfg)
@@ -142,7 +153,7 @@ def test_the_shipped_entries_fit_the_quickstart(tmp_path, seed, no_pretraining):
     entry = base_store.find(entry_name(key), [SHIPPED])
     assert entry is not None, f"no shipped base fits seed {seed}: run `make bases`"
     recorded = json.loads((entry / KEY).read_text())
-    assert {k: v for k, v in recorded.items() if k != "files"} == key
+    assert {k: v for k, v in recorded.items() if k not in ("files", BUILT_WITH)} == key
     folder = tmp_path / "run"
     assert base_store.build_base(config, domains, folder, roots=[SHIPPED]) == entry
     report = json.loads((entry / skills_base.REPORT).read_text())

@@ -38,6 +38,7 @@ SHIPPED = Path(__file__).with_name("bases")
 WEIGHTS = "model.safetensors"
 TOKENIZER = "tokenizer.json"
 KEY = "key.json"  # what an entry was built from and its files' sizes; written last
+BUILT_WITH = "built_with"  # in KEY, not in the name: the library versions of the build
 STORE_ENV = "STATETRACK_BASE_STORE"
 
 
@@ -46,6 +47,13 @@ def store_root() -> Path:
     if os.environ.get(STORE_ENV):
         return Path(os.environ[STORE_ENV]).expanduser()
     return user_cache() / "bases"
+
+
+def built_with() -> dict[str, str]:
+    """The installed versions of the libraries that write the tokenizer and the weights."""
+    import importlib.metadata
+
+    return {name: importlib.metadata.version(name) for name in ("tokenizers", "torch")}
 
 
 def base_domains(cfg: TrainConfig) -> list[str]:
@@ -105,7 +113,7 @@ def add(root: Path, key: dict, folder: Path) -> Path:
         for name in (WEIGHTS, REPORT):
             shutil.copyfile(folder / name, tmp / name)
         files = {name: (tmp / name).stat().st_size for name in (WEIGHTS, REPORT)}
-        write_json(tmp / KEY, {**key, "files": files})
+        write_json(tmp / KEY, {**key, "files": files, BUILT_WITH: built_with()})
     return target
 
 
