@@ -49,6 +49,7 @@ def test_the_rebuild_command_at_a_tiny_budget(tmp_path, monkeypatch):
     result = run_main(
         base_store.main,
         *("--config", str(QUICKSTART), "--set", "model.embedded.skills_steps=2"),
+        *("--set", "model.embedded.skills_lines=6"),
         *("--seeds", "0", "1", "--out", str(store)),
     )
     assert result.returncode == 0, result.stderr
@@ -63,7 +64,9 @@ def test_the_rebuild_command_at_a_tiny_budget(tmp_path, monkeypatch):
     assert (entries[0] / WEIGHTS).read_bytes() != (entries[1] / WEIGHTS).read_bytes()
     # a run of the same config finds seed 1's entry and pretrains nothing
     monkeypatch.setattr(skills_base, "pretrain_skills", None)
-    cfg = load_config(QUICKSTART, ["model.embedded.skills_steps=2"])
+    cfg = load_config(
+        QUICKSTART, ["model.embedded.skills_steps=2", "model.embedded.skills_lines=6"]
+    )
     config = dataclasses.replace(cfg.model.embedded, seed=1)
     folder = tmp_path / "run"
     used = base_store.build_base(config, base_domains(cfg), folder, roots=[store])
@@ -79,7 +82,8 @@ def test_a_run_stores_its_base_and_the_next_run_takes_it(tmp_path, monkeypatch):
     from train.main import prepare_base_model
 
     monkeypatch.setenv(STORE_ENV, str(tmp_path / "store"))
-    cfg = load_config(ROOT / "configs" / "smoke.yaml", ["model.embedded.skills_steps=2"])
+    small = ["model.embedded.skills_steps=2", "model.embedded.skills_lines=6"]
+    cfg = load_config(ROOT / "configs" / "smoke.yaml", small)
     first = Path(prepare_base_model(cfg, tmp_path / "run-a", is_main=True))
     (entry,) = (tmp_path / "store").iterdir()
     assert base_store.whole(entry)
