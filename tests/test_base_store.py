@@ -30,14 +30,18 @@ QUICKSTART = ROOT / "configs" / "quickstart.yaml"
 SHIPPED_SEEDS = (0, 1, 2)  # the README's quickstart seeds
 
 
-@pytest.fixture
-def no_pretraining(monkeypatch):
-    """pretrain_skills fails the test if called."""
+def _refuse_pretraining(monkeypatch: pytest.MonkeyPatch) -> None:
+    """From here on, pretrain_skills fails the test if called."""
 
     def refuse(*args, **kwargs):
         raise AssertionError("pretrained instead of taking the stored base")
 
     monkeypatch.setattr(skills_base, "pretrain_skills", refuse)
+
+
+@pytest.fixture
+def no_pretraining(monkeypatch):
+    _refuse_pretraining(monkeypatch)
 
 
 def _tiny_skills_config(seed: int = 0) -> TinyModelConfig:
@@ -63,7 +67,7 @@ def test_the_rebuild_command_at_a_tiny_budget(tmp_path, monkeypatch):
     assert [entry_name(k) for k in named] == [e.name for e in entries]
     assert (entries[0] / WEIGHTS).read_bytes() != (entries[1] / WEIGHTS).read_bytes()
     # a run of the same config finds seed 1's entry and pretrains nothing
-    monkeypatch.setattr(skills_base, "pretrain_skills", None)
+    _refuse_pretraining(monkeypatch)
     cfg = load_config(
         QUICKSTART, ["model.embedded.skills_steps=2", "model.embedded.skills_lines=6"]
     )
@@ -87,7 +91,7 @@ def test_a_run_stores_its_base_and_the_next_run_takes_it(tmp_path, monkeypatch):
     first = Path(prepare_base_model(cfg, tmp_path / "run-a", is_main=True))
     (entry,) = (tmp_path / "store").iterdir()
     assert base_store.whole(entry)
-    monkeypatch.setattr(skills_base, "pretrain_skills", None)  # calling it would fail
+    _refuse_pretraining(monkeypatch)
     second = Path(prepare_base_model(cfg, tmp_path / "run-b", is_main=True))
     assert (second / WEIGHTS).read_bytes() == (first / WEIGHTS).read_bytes()
     model = AutoModelForCausalLM.from_pretrained(second)

@@ -6,9 +6,9 @@ An entry is named by the hash of what the weights depend on: the embedded model'
 (its seed included), the tokenizer the run built (so the entry fits the run's tokens) and
 the skills training's constants and first rows. Two stores are searched: the entries the
 project ships (`train/bases/`: the quickstart's seeds 0-2, rebuilt by `make bases`), then
-the user's (`$STATETRACK_BASE_STORE`, else
-`$XDG_CACHE_HOME/statetrack/bases`). The base's training seconds come with its weights
-(`skills.json`), so the compute ledger counts them wherever it was built.
+the user's (`$STATETRACK_BASE_STORE`, else `$XDG_CACHE_HOME/statetrack/bases`). The base's
+training seconds come with its weights (`skills.json`), so the compute ledger counts them
+wherever it was built.
 
     python -m train.base_store --config configs/quickstart.yaml --seeds 0 1 2 --out DIR
 """
@@ -29,10 +29,11 @@ from common.cli import OneLineParser
 from common.config import seed_option
 from common.errors import ConfigError, DataError
 from common.files import atomic_path, read_json_object, write_json
+from data_gen.skills import KINDS, skill_rows
 from evals.models import user_cache
 from train.config import TrainConfig, load_config
 from train.default_model import TinyModelConfig, build_default_model
-from train.skills_base import BATCH, FIRST_LINES, LEARNING_RATE, REPORT
+from train.skills_base import BATCH, FIRST_LINES, LEARNING_RATE, REPORT, value_words
 
 SHIPPED = Path(__file__).with_name("bases")
 WEIGHTS = "model.safetensors"
@@ -71,9 +72,6 @@ def base_key(folder: Path, config: TinyModelConfig) -> dict:
     """What the pretrained weights of the model built in `folder` depend on."""
     from transformers import AutoTokenizer
 
-    from data_gen.skills import KINDS, skill_rows
-    from train.skills_base import value_words
-
     words = value_words(AutoTokenizer.from_pretrained(folder))
     rows = skill_rows(config.seed, words, KINDS, (1, config.skills_lines))
     first = json.dumps([next(rows) for _ in range(BATCH)], sort_keys=True).encode()
@@ -99,8 +97,9 @@ def whole(entry: Path) -> bool:
 
 
 def find(name: str, roots: Sequence[Path] | None = None) -> Path | None:
-    """The first whole entry of that name in the shipped store, then the user's."""
-    for root in roots or (SHIPPED, store_root()):
+    """The first whole entry of that name in `roots` (default: the shipped store, then the
+    user's)."""
+    for root in (SHIPPED, store_root()) if roots is None else roots:
         if whole(root / name):
             return root / name
     return None
@@ -132,7 +131,7 @@ def build_base(
     if not config.skills_steps:
         return None
     key = base_key(folder, config)
-    entry = find(entry_name(key), (SHIPPED, store_root()) if roots is None else roots)
+    entry = find(entry_name(key), roots)
     if entry is not None:
         shutil.copyfile(entry / WEIGHTS, folder / WEIGHTS)
         report = read_json_object(entry / REPORT)
